@@ -1,0 +1,94 @@
+"""Rigid transforms, named ``b_from_a``: ``x_b = R @ x_a + t``.
+
+Translations are in millimetres throughout the project.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from jcor.shapes import check_shape
+
+
+@dataclass(frozen=True)
+class RigidTransform:
+    """A rotation and a translation mapping frame a to frame b.
+
+    Attributes
+    ----------
+    rotation : (3, 3) float
+        Orthonormal, det = +1.
+    translation : (3,) float
+        In mm.
+    """
+
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    def __post_init__(self) -> None:
+        R = check_shape("rotation", self.rotation, (3, 3)).copy()
+        t = check_shape("translation", self.translation, (3,)).copy()
+        if not np.all(np.isfinite(R)) or not np.all(np.isfinite(t)):
+            raise ValueError("rotation and translation must be finite")
+        err = np.abs(R @ R.T - np.eye(3)).max()
+        if err > 1e-6 or np.linalg.det(R) < 0:
+            raise ValueError(
+                f"rotation: not a proper orthonormal matrix (|R Rᵀ − I| = {err:.2e}, "
+                f"det = {np.linalg.det(R):+.6f})"
+            )
+        R.setflags(write=False)
+        t.setflags(write=False)
+        object.__setattr__(self, "rotation", R)
+        object.__setattr__(self, "translation", t)
+
+    @classmethod
+    def identity(cls) -> RigidTransform:
+        return cls(np.eye(3), np.zeros(3))
+
+    @classmethod
+    def from_rvec(cls, rvec, tvec) -> RigidTransform:
+        """From a Rodrigues vector (rad) and a translation (mm), as OpenCV and anipose use."""
+        import cv2
+
+        r = check_shape("rvec", rvec, (3,)).reshape(3, 1)
+        R, _ = cv2.Rodrigues(r)
+        return cls(R, check_shape("tvec", tvec, (3,)))
+
+    @classmethod
+    def from_matrix(cls, matrix) -> RigidTransform:
+        """From a 4×4 homogeneous matrix."""
+        m = check_shape("matrix", matrix, (4, 4))
+        return cls(m[:3, :3], m[:3, 3])
+
+    @property
+    def rvec(self) -> np.ndarray:
+        """The rotation as a Rodrigues vector (3,), rad."""
+        import cv2
+
+        r, _ = cv2.Rodrigues(self.rotation)
+        return r.ravel()
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 4×4 homogeneous matrix."""
+        m = np.eye(4)
+        m[:3, :3] = self.rotation
+        m[:3, 3] = self.translation
+        return m
+
+    def inverse(self) -> RigidTransform:
+        """a_from_b."""
+        return RigidTransform(self.rotation.T, -self.rotation.T @ self.translation)
+
+    def __matmul__(self, other: RigidTransform) -> RigidTransform:
+        """``c_from_b @ b_from_a`` gives ``c_from_a``."""
+        return RigidTransform(
+            self.rotation @ other.rotation, self.rotation @ other.translation + self.translation
+        )
+
+    def apply(self, points) -> np.ndarray:
+        """Map points ``(*, 3)`` from frame a to frame b."""
+        p = check_shape("points", points, ("*", 3))
+        return p @ self.rotation.T + self.translation

@@ -1,0 +1,5 @@
+import sys
+
+from jcor.cli import main
+
+sys.exit(main())

@@ -1,0 +1,87 @@
+"""The ``jcor`` console command: a thin dispatcher.
+
+Each subcommand lives in its own package as a module exposing two functions:
+
+- ``configure(parser: argparse.ArgumentParser) -> None`` adds its arguments;
+- ``run(args: argparse.Namespace) -> int`` does the work and returns an exit code.
+
+The root imports a subcommand's module only when that subcommand is invoked, so ``jcor --help``
+answers without importing numpy, OpenCV, pycolmap or pyrender. A subcommand module must
+itself keep heavy imports inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+# name -> (module, one-line help). Order is the order shown by --help.
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "calibrate": ("calib.cli", "calibrate a camera rig from board or wand footage"),
+    "reconstruct": ("recon.cli", "camera footage + rig -> labelled 3D marker tracks"),
+    "estimate": ("estimate.cli", "marker tracks -> finger joint centres of rotation"),
+    "render": ("synth_render.cli", "render a synthetic four-camera capture with known truth"),
+    "validate": ("synth_render.validate_cli", "render -> calibrate -> reconstruct -> estimate"),
+    "demo": ("synth_render.demo_cli", "the validation chain on a small built-in scene"),
+}
+
+log = logging.getLogger("jcor")
+
+
+def _build_parser(argv: Sequence[str]) -> tuple[argparse.ArgumentParser, object | None]:
+    from jcor import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="jcor",
+        description="From camera footage of reflective markers to finger joint centres.",
+    )
+    parser.add_argument("--version", action="version", version=f"jcor {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    module = None
+    for name, (modname, help_text) in SUBCOMMANDS.items():
+        sp = sub.add_parser(name, help=help_text, description=help_text)
+        if name == chosen:
+            try:
+                module = importlib.import_module(modname)
+            except ModuleNotFoundError as exc:
+                if exc.name and (exc.name == modname or modname.startswith(exc.name + ".")):
+                    sp.set_defaults(_missing=f"'jcor {name}' is not available in this build")
+                    continue
+                raise
+            module.configure(sp)
+    return parser, module
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``jcor`` command; returns the process exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser, module = _build_parser(argv)
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose else logging.INFO)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    if getattr(args, "_missing", None):
+        print(f"jcor: {args._missing}", file=sys.stderr)
+        return 2
+    from jcor.errors import JcorError
+
+    try:
+        return int(module.run(args) or 0)
+    except (JcorError, FileNotFoundError) as exc:
+        print(f"jcor {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"jcor {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
