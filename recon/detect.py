@@ -1,0 +1,462 @@
+"""2D marker detection: bright blobs in one image, with subpixel centroids.
+
+The detector takes an array (never a path). It works in two passes:
+
+1. a coarse pass on a max-pooled copy of the image (factor ``DetectOptions.coarse_factor``)
+   finds candidate regions cheaply: max-pooling keeps every bright pixel, so even a 3 px
+   marker survives the downsampling;
+2. the exact work happens only in a small region of interest around each candidate, at full
+   resolution: connected components, size and shape filters, the background level, and a
+   grey-weighted centroid on background-subtracted intensities.
+
+Pixel convention: the origin is at the *centre* of the top-left pixel, ``x`` to the right and
+``y`` down, the same as ``cv2.projectPoints``. Pixel ``(row i, column j)`` covers
+``x ∈ [j − ½, j + ½]``, ``y ∈ [i − ½, i + ½]``.
+
+Shapes: ``(N, 2)`` centroids ``(x, y)`` px, ``(N,)`` per-blob values.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Blobs", "CentroidFit", "DetectOptions", "auto_threshold", "detect_blobs"]
+
+
+class CentroidFit(StrEnum):
+    """How a blob's centre is computed."""
+
+    WEIGHTED = "weighted"  # grey-weighted centroid of background-subtracted intensity
+    CIRCLE = "circle"  # least-squares circle through subpixel edge points (half-peak level)
+    ELLIPSE = "ellipse"  # cv2.fitEllipse through the same edge points
+
+
+@dataclass(frozen=True, kw_only=True)
+class DetectOptions:
+    """Options of :func:`detect_blobs`; the defaults suit 8/16-bit marker footage.
+
+    Attributes
+    ----------
+    threshold : float or None
+        Absolute grey level that separates markers from background, in the image's units.
+        ``None`` (default) chooses it per image, see :func:`auto_threshold`.
+    min_contrast : float
+        For the automatic threshold: the level is at least ``bg + min_contrast * (max − bg)``.
+    min_area_px, max_area_px : float
+        Accepted blob area (pixels above threshold).
+    min_circularity : float
+        Blobs whose axis ratio (minor/major, from second moments) is below this are either
+        split (``split_merged``) or reported with ``merged = True``; never silently dropped.
+    reject_below : float
+        Blobs with an axis ratio below this are dropped as not being markers (streaks, edges).
+    coarse_factor : int
+        Max-pooling factor of the coarse pass (1 disables it).
+    margin_px : int
+        Extra full-resolution pixels around each candidate region.
+    fit : CentroidFit
+        ``weighted`` (default, best for whole markers), ``circle`` or ``ellipse`` (better for
+        partly hidden markers).
+    split_merged : bool
+        Try to split blobs that look like two touching markers (distance-transform peaks).
+    """
+
+    threshold: float | None = None
+    min_contrast: float = 0.1
+    min_area_px: float = 3.0
+    max_area_px: float = 5000.0
+    min_circularity: float = 0.7
+    reject_below: float = 0.15
+    coarse_factor: int = 4
+    margin_px: int = 3
+    fit: CentroidFit = CentroidFit.WEIGHTED
+    split_merged: bool = True
+
+    def __post_init__(self) -> None:
+        if self.threshold is not None and not np.isfinite(self.threshold):
+            raise ValueError(f"threshold: must be finite or None, got {self.threshold}")
+        if not 0.0 <= self.min_contrast < 1.0:
+            raise ValueError(f"min_contrast: must be in [0, 1), got {self.min_contrast}")
+        if not 0 < self.min_area_px <= self.max_area_px:
+            raise ValueError(
+                f"min_area_px/max_area_px: need 0 < min ≤ max, got "
+                f"{self.min_area_px}, {self.max_area_px}"
+            )
+        if not 0.0 <= self.reject_below <= self.min_circularity <= 1.0:
+            raise ValueError("need 0 ≤ reject_below ≤ min_circularity ≤ 1")
+        if int(self.coarse_factor) < 1:
+            raise ValueError(f"coarse_factor: must be ≥ 1, got {self.coarse_factor}")
+        if int(self.margin_px) < 1:
+            raise ValueError(f"margin_px: must be ≥ 1, got {self.margin_px}")
+        object.__setattr__(self, "fit", CentroidFit(self.fit))
+        object.__setattr__(self, "coarse_factor", int(self.coarse_factor))
+        object.__setattr__(self, "margin_px", int(self.margin_px))
+
+
+def _readonly(a: np.ndarray, dtype) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=dtype)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Blobs:
+    """Blobs found in one image.
+
+    Attributes
+    ----------
+    centroids : (N, 2) float
+        Subpixel centres ``(x, y)`` in px, pixel-centre origin (as ``cv2.projectPoints``).
+    radius_px : (N,) float
+        Equivalent radius: ``sqrt(integrated intensity / (peak − bg) / π)``; exact for a
+        flat-topped disc, and independent of the threshold.
+    peak : (N,) float
+        Highest grey level in the blob (image units, background not subtracted).
+    area_px : (N,) float
+        Pixels above the threshold.
+    circularity : (N,) float
+        Minor/major axis ratio from intensity-weighted second moments (1 for a disc).
+    merged : (N,) bool
+        True where the blob looks like touching markers (split or not).
+    threshold : float
+        The grey level used.
+    """
+
+    centroids: np.ndarray
+    radius_px: np.ndarray
+    peak: np.ndarray
+    area_px: np.ndarray
+    circularity: np.ndarray
+    merged: np.ndarray
+    threshold: float = float("nan")
+    _n: int = field(init=False, repr=False, default=0)
+
+    def __post_init__(self) -> None:
+        from jcor.shapes import check_shape
+
+        c = check_shape("centroids", self.centroids, (None, 2))
+        n = c.shape[0]
+        object.__setattr__(self, "centroids", _readonly(c, np.float64))
+        for name in ("radius_px", "peak", "area_px", "circularity"):
+            v = check_shape(name, getattr(self, name), (n,))
+            object.__setattr__(self, name, _readonly(v, np.float64))
+        m = check_shape("merged", self.merged, (n,), dtype=bool)
+        object.__setattr__(self, "merged", _readonly(m, bool))
+        object.__setattr__(self, "_n", n)
+
+    def __len__(self) -> int:
+        return self._n
+
+    @classmethod
+    def empty(cls, threshold: float = float("nan")) -> Blobs:
+        z = np.zeros(0)
+        return cls(np.zeros((0, 2)), z, z, z, z, np.zeros(0, bool), threshold)
+
+
+def _to_grey(image: np.ndarray) -> np.ndarray:
+    img = np.asarray(image)
+    if img.ndim == 3 and img.shape[2] in (3, 4):
+        import cv2
+
+        code = cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        if img.dtype not in (np.uint8, np.uint16, np.float32):
+            img = img.astype(np.float32)
+        img = cv2.cvtColor(np.ascontiguousarray(img), code)
+    elif img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim != 2:
+        raise ValueError(f"image: expected shape (H, W) or (H, W, 3|4), got {np.shape(image)}")
+    if img.dtype == np.bool_:
+        img = img.astype(np.uint8) * 255
+    if img.dtype not in (np.uint8, np.uint16, np.float32):
+        img = img.astype(np.float32)
+    return np.ascontiguousarray(img)
+
+
+def _otsu(values: np.ndarray) -> float:
+    """Otsu's level on a 256-bin histogram of ``values`` (any dtype)."""
+    lo, hi = float(values.min()), float(values.max())
+    if hi <= lo:
+        return hi
+    scale = 255.0 / (hi - lo)
+    bins = np.minimum(((values.astype(np.float32) - lo) * scale).astype(np.int32), 255)
+    hist = np.bincount(bins.ravel(), minlength=256).astype(np.float64)
+    p = hist / hist.sum()
+    omega = np.cumsum(p)
+    mu = np.cumsum(p * np.arange(256))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sigma_b = (mu[-1] * omega - mu) ** 2 / (omega * (1.0 - omega))
+    sigma_b[~np.isfinite(sigma_b)] = 0.0
+    k = int(np.argmax(sigma_b))
+    return lo + (k + 0.5) / scale
+
+
+def _pool(grey: np.ndarray, f: int) -> np.ndarray:
+    """Max-pool by ``f``: coarse pixel (i, j) is the max of full-res block [i·f, (i+1)·f)."""
+    import cv2
+
+    if f == 1:
+        return grey
+    pooled = cv2.dilate(grey, np.ones((f, f), np.uint8), anchor=(0, 0))
+    return np.ascontiguousarray(pooled[::f, ::f])
+
+
+def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1, *, pooled=None) -> float:
+    """Automatic marker threshold for a greyscale image.
+
+    The background level ``bg`` and noise ``σ`` come from the median and MAD of a sparse
+    sample; the level is the largest of Otsu's level (on the max-pooled image), ``bg + 6σ``
+    and ``bg + min_contrast·(max − bg)``, so that an image of pure noise yields no blobs.
+
+    Parameters
+    ----------
+    grey : (H, W) array
+        Any numeric dtype.
+    pooled : (h, w) array, optional
+        The max-pooled image if already computed (default: pooled by 4 here).
+    """
+    if pooled is None:
+        pooled = _pool(np.ascontiguousarray(grey), 4 if min(grey.shape) >= 64 else 1)
+    step = max(1, int(np.sqrt(grey.size / 4096)))
+    sample = grey[::step, ::step].astype(np.float32).ravel()
+    bg = float(np.median(sample))
+    sigma = 1.4826 * float(np.median(np.abs(sample - bg)))
+    top = float(pooled.max())
+    return max(_otsu(pooled), bg + 6.0 * sigma, bg + min_contrast * (top - bg))
+
+
+def _coarse_regions(grey: np.ndarray, pooled: np.ndarray, level: float, f: int, margin: int):
+    """Boxes ``(x0, y0, x1, y1)`` (full-res, exclusive ends) around coarse candidates."""
+    import cv2
+
+    h, w = grey.shape
+    mask = (pooled > level).view(np.uint8)
+    if not mask.any():
+        return np.zeros((0, 4), np.int64)
+    _, _, stats, _ = cv2.connectedComponentsWithStats(
+        np.ascontiguousarray(mask), connectivity=8, ltype=cv2.CV_32S
+    )
+    s = stats[1:].astype(np.int64)
+    x0 = s[:, 0] * f - margin
+    y0 = s[:, 1] * f - margin
+    x1 = (s[:, 0] + s[:, 2]) * f + margin
+    y1 = (s[:, 1] + s[:, 3]) * f + margin
+    boxes = np.stack(
+        [np.clip(x0, 0, w), np.clip(y0, 0, h), np.clip(x1, 0, w), np.clip(y1, 0, h)], axis=1
+    )
+    return boxes
+
+
+def _edge_points(patch: np.ndarray, level: float, support: np.ndarray) -> np.ndarray:
+    """Subpixel crossings of ``level`` between 4-neighbours inside ``support``, (K, 2) x,y."""
+    pts = []
+    a, b = patch[:, :-1], patch[:, 1:]
+    sel = ((a - level) * (b - level) < 0) & support[:, :-1] & support[:, 1:]
+    if sel.any():
+        r, c = np.nonzero(sel)
+        t = (level - a[sel]) / (b[sel] - a[sel])
+        pts.append(np.stack([c + t, r.astype(np.float64)], axis=1))
+    a, b = patch[:-1, :], patch[1:, :]
+    sel = ((a - level) * (b - level) < 0) & support[:-1, :] & support[1:, :]
+    if sel.any():
+        r, c = np.nonzero(sel)
+        t = (level - a[sel]) / (b[sel] - a[sel])
+        pts.append(np.stack([c.astype(np.float64), r + t], axis=1))
+    return np.concatenate(pts) if pts else np.zeros((0, 2))
+
+
+def _kasa(pts: np.ndarray) -> tuple[np.ndarray, float]:
+    m = pts.mean(axis=0)
+    q = pts - m
+    A = np.column_stack([q, np.ones(len(q))])
+    sol, *_ = np.linalg.lstsq(A, (q**2).sum(axis=1), rcond=None)
+    c = sol[:2] / 2.0
+    return m + c, float(np.sqrt(max(sol[2] + c @ c, 0.0)))
+
+
+def _fit_circle(pts: np.ndarray) -> np.ndarray | None:
+    """Circle centre (2,) through edge points, robust to an occluder's straight edge.
+
+    An algebraic (Kåsa) fit, then refits on the points within ``max(0.25 px, 2.5 × median)``
+    of the circle, so that points on the edge of something hiding part of the marker drop
+    out. None with fewer than 5 points.
+    """
+    if pts.shape[0] < 5:
+        return None
+    keep = np.ones(len(pts), bool)
+    centre, r = _kasa(pts)
+    for _ in range(8):
+        res = np.abs(np.linalg.norm(pts - centre, axis=1) - r)
+        new = res <= max(0.25, 2.5 * float(np.median(res[keep])))
+        if new.sum() < 5 or np.array_equal(new, keep):
+            break
+        keep = new
+        centre, r = _kasa(pts[keep])
+    return centre
+
+
+def _fit_ellipse(pts: np.ndarray) -> np.ndarray | None:
+    import cv2
+
+    if pts.shape[0] < 6:
+        return None
+    (cx, cy), _, _ = cv2.fitEllipse(pts.astype(np.float32).reshape(-1, 1, 2))
+    return np.array([cx, cy], dtype=np.float64)
+
+
+def _split_seeds(mask: np.ndarray) -> list[tuple[float, float, float]]:
+    """Distance-transform peaks ``(x, y, r)`` of a blob mask that look like separate discs."""
+    import cv2
+
+    dist = cv2.distanceTransform(mask, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dmax = float(dist.max())
+    if dmax < 1.5:
+        return []
+    peaks = (dist >= cv2.dilate(dist, np.ones((3, 3), np.uint8))) & (dist >= 0.5 * dmax)
+    n, lab, _, cents = cv2.connectedComponentsWithStats(peaks.view(np.uint8), connectivity=8)
+    seeds = []
+    for k in range(1, n):
+        r = float(dist[lab == k].max())
+        seeds.append((float(cents[k, 0]), float(cents[k, 1]), r))
+    # Keep only peaks that are not just ridges of one disc: mutual distance > larger radius.
+    seeds.sort(key=lambda s: -s[2])
+    kept: list[tuple[float, float, float]] = []
+    for s in seeds:
+        if all(np.hypot(s[0] - k[0], s[1] - k[1]) > max(s[2], k[2]) for k in kept):
+            kept.append(s)
+    return kept if len(kept) >= 2 else []
+
+
+def _moments(w: np.ndarray, xs: np.ndarray, ys: np.ndarray):
+    s = w.sum()
+    cx = (w * xs).sum() / s
+    cy = (w * ys).sum() / s
+    dx, dy = xs - cx, ys - cy
+    cxx = (w * dx * dx).sum() / s
+    cyy = (w * dy * dy).sum() / s
+    cxy = (w * dx * dy).sum() / s
+    tr, det = cxx + cyy, cxx * cyy - cxy * cxy
+    disc = np.sqrt(max(tr * tr / 4.0 - det, 0.0))
+    lmax, lmin = tr / 2.0 + disc, max(tr / 2.0 - disc, 0.0)
+    ratio = float(np.sqrt(lmin / lmax)) if lmax > 0 else 1.0
+    return s, cx, cy, ratio
+
+
+def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blobs:
+    """Find bright round blobs (markers) and their subpixel centres.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3|4) array
+        8-bit, 16-bit or float; colour is converted to grey (BGR order, as OpenCV reads it).
+    options : DetectOptions, optional
+
+    Returns
+    -------
+    Blobs
+        Sorted by row then column of the centroid (reading order), N ≥ 0.
+
+    Raises
+    ------
+    ValueError
+        For an array that is not an image.
+    """
+    import cv2
+
+    opt = options or DetectOptions()
+    grey = _to_grey(image)
+    if grey.size == 0:
+        raise ValueError(f"image: empty array of shape {np.shape(image)}")
+    pooled = _pool(grey, opt.coarse_factor)
+    if opt.threshold is not None:
+        level = float(opt.threshold)
+    else:
+        level = auto_threshold(grey, opt.min_contrast, pooled=pooled)
+    boxes = _coarse_regions(grey, pooled, level, opt.coarse_factor, opt.margin_px)
+    cents, radii, peaks, areas, circs, merged = [], [], [], [], [], []
+    kernel = np.ones((3, 3), np.uint8)
+    for x0, y0, x1, y1 in boxes:
+        patch = grey[y0:y1, x0:x1].astype(np.float64)
+        mask = (patch > level).view(np.uint8)
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(
+            np.ascontiguousarray(mask), connectivity=8, ltype=cv2.CV_32S
+        )
+        if n <= 1:
+            continue
+        ph, pw = patch.shape
+        # Background: median of the patch's outer frame (outside the markers by construction).
+        frame = np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]])
+        bg = float(np.median(frame))
+        bg = min(bg, level)
+        ys, xs = np.mgrid[0:ph, 0:pw].astype(np.float64)
+        for k in range(1, n):
+            bx, by, bw, bh, area = (int(v) for v in stats[k])
+            # A component touching the patch edge belongs to a neighbouring box (unless the
+            # edge is the image border): skip here, it is handled by its own box.
+            if (bx == 0 and x0 > 0) or (by == 0 and y0 > 0):
+                continue
+            if (bx + bw == pw and x1 < grey.shape[1]) or (by + bh == ph and y1 < grey.shape[0]):
+                continue
+            if area < opt.min_area_px or area > opt.max_area_px:
+                continue
+            comp = (lab == k).view(np.uint8)
+            # Support: the component grown by 2 px (its anti-aliased rim), minus other blobs.
+            support = cv2.dilate(comp, kernel, iterations=2).astype(bool)
+            support &= (lab == 0) | (lab == k)
+            w = np.where(support, np.maximum(patch - bg, 0.0), 0.0)
+            peak = float(patch[comp.astype(bool)].max())
+            s, cx, cy, ratio = _moments(w, xs, ys)
+            if s <= 0 or ratio < opt.reject_below:
+                continue
+            is_merged = ratio < opt.min_circularity
+            parts = [(cx, cy, s, ratio)]
+            if is_merged and opt.split_merged:
+                seeds = _split_seeds(comp)
+                if seeds:
+                    sx = np.array([q[0] for q in seeds])
+                    sy = np.array([q[1] for q in seeds])
+                    sr = np.array([q[2] for q in seeds])
+                    # Power-diagram assignment: nearest seed, measured from its rim.
+                    d = np.hypot(xs[..., None] - sx, ys[..., None] - sy) - sr
+                    owner = np.argmin(d, axis=-1)
+                    parts = []
+                    for j in range(len(seeds)):
+                        wj = np.where(owner == j, w, 0.0)
+                        sj, cxj, cyj, rj = _moments(wj, xs, ys)
+                        if sj > 0:
+                            parts.append((cxj, cyj, sj, rj))
+            height = max(peak - bg, 1e-12)
+            for cx_, cy_, s_, r_ in parts:
+                centre = np.array([cx_, cy_])
+                if opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1:
+                    half = bg + 0.5 * height
+                    pts = _edge_points(patch, half, support)
+                    fitted = (
+                        _fit_circle(pts) if opt.fit is CentroidFit.CIRCLE else (_fit_ellipse(pts))
+                    )
+                    if fitted is not None and np.all(np.isfinite(fitted)):
+                        centre = fitted
+                cents.append((centre[0] + x0, centre[1] + y0))
+                radii.append(np.sqrt(s_ / height / np.pi))
+                peaks.append(peak)
+                areas.append(area / len(parts))
+                circs.append(r_)
+                merged.append(is_merged)
+    if not cents:
+        return Blobs.empty(level)
+    c = np.asarray(cents, dtype=np.float64)
+    order = np.lexsort((c[:, 0], c[:, 1]))
+    return Blobs(
+        centroids=c[order],
+        radius_px=np.asarray(radii)[order],
+        peak=np.asarray(peaks)[order],
+        area_px=np.asarray(areas, dtype=np.float64)[order],
+        circularity=np.asarray(circs)[order],
+        merged=np.asarray(merged, dtype=bool)[order],
+        threshold=level,
+    )

@@ -1,0 +1,54 @@
+"""Synthetic truth for the recon tests: anti-aliased discs drawn analytically into arrays.
+
+No rendering: each disc's pixel value is its exact area coverage, estimated by supersampling
+each pixel ``ss × ss`` times. Pixel centres are at integer coordinates (as cv2.projectPoints).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def draw_disc(
+    image: np.ndarray, centre_xy, radius_px: float, value: float, ss: int = 16
+) -> np.ndarray:
+    """Add ``value × coverage`` of a disc to ``image`` (float, modified in place and returned)."""
+    cx, cy = float(centre_xy[0]), float(centre_xy[1])
+    h, w = image.shape
+    x0, x1 = max(int(np.floor(cx - radius_px)) - 1, 0), min(int(np.ceil(cx + radius_px)) + 2, w)
+    y0, y1 = max(int(np.floor(cy - radius_px)) - 1, 0), min(int(np.ceil(cy + radius_px)) + 2, h)
+    if x0 >= x1 or y0 >= y1:
+        return image
+    offs = (np.arange(ss) + 0.5) / ss - 0.5
+    xs = (np.arange(x0, x1)[:, None] + offs[None, :]).ravel()
+    ys = (np.arange(y0, y1)[:, None] + offs[None, :]).ravel()
+    inside = ((xs[None, :] - cx) ** 2 + (ys[:, None] - cy) ** 2) <= radius_px**2
+    cov = inside.reshape(y1 - y0, ss, x1 - x0, ss).mean(axis=(1, 3))
+    image[y0:y1, x0:x1] += value * cov
+    return image
+
+
+def disc_image(
+    size_wh,
+    centres_xy,
+    radii_px,
+    value: float = 255.0,
+    background: float = 0.0,
+    dtype=np.uint8,
+    noise_sigma: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
+    """An image of discs (overlaps saturate at ``value``), quantised to ``dtype``."""
+    w, h = size_wh
+    img = np.zeros((h, w))
+    radii = np.broadcast_to(np.asarray(radii_px, dtype=float), (len(centres_xy),))
+    for c, r in zip(centres_xy, radii, strict=True):
+        if np.all(np.isfinite(c)):
+            draw_disc(img, c, r, 1.0)
+    img = background + (value - background) * np.minimum(img, 1.0)
+    if noise_sigma > 0:
+        img = img + rng.normal(0.0, noise_sigma, img.shape)
+    if np.issubdtype(dtype, np.integer):
+        info = np.iinfo(dtype)
+        return np.clip(np.rint(img), info.min, info.max).astype(dtype)
+    return img.astype(dtype)

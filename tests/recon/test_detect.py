@@ -1,0 +1,98 @@
+"""Blob detection against analytically drawn anti-aliased discs (exact area coverage)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from recon.detect import Blobs, CentroidFit, DetectOptions, auto_threshold, detect_blobs
+from tests.recon.synthetic import disc_image
+
+
+def _errors(rng, diameter, n, dtype=np.uint8, value=255.0, options=None, size=48):
+    errs = []
+    for _ in range(n):
+        c = rng.uniform(size / 2 - 4, size / 2 + 4, (1, 2))
+        img = disc_image((size, size), c, diameter / 2, value=value, dtype=dtype)
+        b = detect_blobs(img, options)
+        assert len(b) == 1
+        errs.append(b.centroids[0] - c[0])
+    return np.array(errs)
+
+
+@pytest.mark.parametrize("diameter", [4.0, 6.0, 8.0, 10.0, 12.0])
+def test_centroid_rms_and_bias_8bit(rng, diameter):
+    e = _errors(rng, diameter, 25)
+    rms = np.sqrt((e**2).sum(axis=1).mean())
+    assert rms <= 0.02
+    assert np.all(np.abs(e.mean(axis=0)) <= 0.01)
+
+
+@pytest.mark.parametrize("dtype,value", [(np.uint16, 65535.0), (np.float32, 1.0)])
+def test_centroid_rms_other_depths(rng, dtype, value):
+    e = _errors(rng, 5.0, 20, dtype=dtype, value=value)
+    assert np.sqrt((e**2).sum(axis=1).mean()) <= 0.02
+
+
+@pytest.mark.parametrize("fit", [CentroidFit.CIRCLE, CentroidFit.ELLIPSE])
+def test_edge_fits_are_close(rng, fit):
+    e = _errors(rng, 8.0, 15, options=DetectOptions(fit=fit))
+    assert np.sqrt((e**2).sum(axis=1).mean()) <= 0.05
+
+
+def test_circle_fit_beats_centroid_on_half_hidden_marker():
+    c = np.array([[24.3, 24.6]])
+    img = disc_image((48, 48), c, 5.0).astype(np.float64)
+    img[:, 26:] = 0  # occluder hides the right part of the disc
+    w = detect_blobs(img).centroids[0]
+    f = detect_blobs(img, DetectOptions(fit="circle")).centroids[0]
+    assert np.linalg.norm(f - c[0]) < 0.5 * np.linalg.norm(w - c[0])
+
+
+def test_radius_peak_area_and_shape(rng):
+    centres = np.array([[20.2, 25.7], [60.6, 30.1]])
+    img = disc_image((90, 60), centres, [3.0, 5.0], value=200.0)
+    b = detect_blobs(img)
+    assert isinstance(b, Blobs) and len(b) == 2
+    assert b.centroids.shape == (2, 2)
+    np.testing.assert_allclose(b.radius_px, [3.0, 5.0], atol=0.02)
+    np.testing.assert_allclose(b.peak, 200.0)
+    assert np.all(b.circularity > 0.95) and not b.merged.any()
+    full = np.pi * np.array([3.0, 5.0]) ** 2
+    assert np.all(b.area_px > 0.5 * full) and np.all(b.area_px < 1.2 * full)
+
+
+def test_colour_and_noise(rng):
+    centres = np.array([[50.3, 60.7], [150.2, 120.9]])
+    grey = disc_image((200, 200), centres, 4.0, background=20, noise_sigma=3.0, rng=rng)
+    colour = np.repeat(grey[:, :, None], 3, axis=2)
+    b = detect_blobs(colour)
+    assert len(b) == 2
+    assert np.abs(b.centroids - centres).max() < 0.1
+    noise_only = disc_image((200, 200), [], 4.0, background=20, noise_sigma=3.0, rng=rng)
+    assert len(detect_blobs(noise_only)) == 0
+
+
+def test_merged_blobs_are_split_or_flagged():
+    centres = np.array([[30.0, 30.0], [37.5, 31.0]])
+    img = disc_image((64, 64), centres, 4.5)
+    split = detect_blobs(img)
+    assert len(split) == 2 and split.merged.all()
+    assert np.abs(split.centroids - centres).max() < 0.5
+    flagged = detect_blobs(img, DetectOptions(split_merged=False))
+    assert len(flagged) == 1 and flagged.merged[0]
+
+
+def test_given_threshold_and_size_filter():
+    img = disc_image((80, 40), [[20, 20], [60, 20]], [1.0, 4.0])
+    assert len(detect_blobs(img, DetectOptions(threshold=100.0, min_area_px=10))) == 1
+    assert len(detect_blobs(img, DetectOptions(threshold=300.0))) == 0
+    assert auto_threshold(img) > 0
+
+
+def test_empty_and_bad_input():
+    assert len(detect_blobs(np.zeros((32, 32), np.uint8))) == 0
+    with pytest.raises(ValueError, match="image: expected shape"):
+        detect_blobs(np.zeros((2, 3, 4, 5)))
+    with pytest.raises(ValueError, match="min_area_px"):
+        DetectOptions(min_area_px=0)
