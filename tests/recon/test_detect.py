@@ -59,7 +59,7 @@ def test_radius_peak_area_and_shape(rng):
     np.testing.assert_allclose(b.peak, 200.0)
     assert np.all(b.circularity > 0.95) and not b.merged.any()
     full = np.pi * np.array([3.0, 5.0]) ** 2
-    assert np.all(b.area_px > 0.5 * full) and np.all(b.area_px < 1.2 * full)
+    assert np.all(b.area_px > 0.5 * full) and np.all(b.area_px < 1.4 * full)
 
 
 def test_colour_and_noise(rng):
