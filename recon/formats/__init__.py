@@ -1,0 +1,90 @@
+"""Trajectory files: C3D (ezc3d), TRC (OpenSim) and CSV (Vicon Nexus export), all in mm.
+
+:func:`read_trajectory` and :func:`write_trajectory` choose the format from the file suffix.
+Every reader returns a :class:`recon.trajectory.Trajectory` in mm with NaN in gaps, raises
+:class:`jcor.errors.InputFileError` naming the file (and line and column) for bad input, and
+:class:`recon.trajectory.MissingMarkerError` for requested markers the file lacks. Writers
+replace their output atomically.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Sequence
+
+from jcor.errors import InputFileError
+from recon.trajectory import Trajectory
+
+SUFFIXES = (".c3d", ".trc", ".csv")
+
+
+def _suffix(path: pathlib.Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise InputFileError(
+            f"{path}: unknown trajectory format {path.suffix or '(no suffix)'!r}; use "
+            f"{', '.join(SUFFIXES)}"
+        )
+    return suffix
+
+
+def read_trajectory(
+    path: str | pathlib.Path,
+    *,
+    markers: Sequence[str] | None = None,
+    expect_units: str = "mm",
+    convert_units: bool = False,
+) -> Trajectory:
+    """Read a trajectory file (.c3d, .trc or .csv) into a trajectory in mm.
+
+    Parameters
+    ----------
+    path : path
+        The file; its suffix picks the format.
+    markers : sequence of str, optional
+        Markers to return, in this order (all of the file's when None).
+    expect_units : {"mm", "cm", "m"}
+        Length unit the file must declare.
+    convert_units : bool
+        Accept other declared units and convert them to mm, instead of raising.
+
+    Returns
+    -------
+    Trajectory
+        Positions (T, M, 3) in mm, ``source`` set to ``path``.
+    """
+    path = pathlib.Path(path)
+    suffix = _suffix(path)
+    options = {"markers": markers, "expect_units": expect_units, "convert_units": convert_units}
+    if suffix == ".c3d":
+        from recon.formats.c3d import read_c3d
+
+        return read_c3d(path, **options)
+    if suffix == ".trc":
+        from recon.formats.trc import read_trc
+
+        return read_trc(path, **options)
+    from recon.formats.vicon_csv import read_vicon_csv
+
+    return read_vicon_csv(path, **options)
+
+
+def write_trajectory(path: str | pathlib.Path, traj: Trajectory, **options) -> pathlib.Path:
+    """Write ``traj`` to ``path`` in the format its suffix names, atomically.
+
+    ``options`` go to the writer: ``decimals`` (default 6) for .trc and .csv, ``subject``
+    for .csv. C3D takes none.
+    """
+    path = pathlib.Path(path)
+    suffix = _suffix(path)
+    if suffix == ".c3d":
+        from recon.formats.c3d import write_c3d
+
+        return write_c3d(path, traj, **options)
+    if suffix == ".trc":
+        from recon.formats.trc import write_trc
+
+        return write_trc(path, traj, **options)
+    from recon.formats.vicon_csv import write_vicon_csv
+
+    return write_vicon_csv(path, traj, **options)

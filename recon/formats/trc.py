@@ -1,0 +1,216 @@
+"""TRC (track row column) files in OpenSim's layout.
+
+The layout, tab-separated::
+
+    PathFileType  4  (X/Y/Z)  trial.trc
+    DataRate  CameraRate  NumFrames  NumMarkers  Units  OrigDataRate  OrigDataStartFrame  ...
+    100.0  100.0  500  2  mm  100.0  1  500
+    Frame#  Time  RWRA        RWRB
+                  X1  Y1  Z1  X2  Y2  Z2
+    (blank line)
+    1  0.000000  x  y  z  x  y  z
+    ...
+
+(the field line ends with ``OrigNumFrames``). Each marker name sits above its X column,
+followed by two empty cells. A gap is an empty cell. Rows whose trailing gap cells were
+dropped (as some writers do) are padded.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Sequence
+
+import numpy as np
+
+from jcor.errors import InputFileError
+from jcor.fileio import write_text_atomic
+from recon.formats.reading import existing_file, make_trajectory, read_lines
+from recon.formats.table import check_frame_numbers, format_rate, format_rows, parse_cells
+from recon.formats.units import mm_per_unit
+from recon.trajectory import Trajectory
+
+_HEADER_FIELDS = (
+    "DataRate",
+    "CameraRate",
+    "NumFrames",
+    "NumMarkers",
+    "Units",
+    "OrigDataRate",
+    "OrigDataStartFrame",
+    "OrigNumFrames",
+)
+
+
+def _header_number(path, fields, values, name, kind):
+    try:
+        text = values[fields.index(name)].strip()
+    except (ValueError, IndexError):
+        raise InputFileError(
+            f"{path}: line 3: the TRC header has no value for {name!r}; expected the fields "
+            f"{', '.join(_HEADER_FIELDS)} on line 2 and their values on line 3"
+        ) from None
+    try:
+        return kind(float(text)) if kind is int and "." in text else kind(text)
+    except ValueError:
+        raise InputFileError(f"{path}: line 3: {name} is {text!r}, which is not a number") from None
+
+
+def read_trc(
+    path: str | pathlib.Path,
+    *,
+    markers: Sequence[str] | None = None,
+    expect_units: str = "mm",
+    convert_units: bool = False,
+) -> Trajectory:
+    """Read a TRC file (OpenSim layout) into a trajectory in mm.
+
+    Parameters
+    ----------
+    path : path
+        The .trc file (tab-separated).
+    markers : sequence of str, optional
+        Markers to return, in this order; all markers of the file when None.
+    expect_units : {"mm", "cm", "m"}
+        Units the file must declare.
+    convert_units : bool
+        Convert other declared units to mm instead of raising.
+
+    Raises
+    ------
+    InputFileError
+        Empty or truncated file, wrong header, non-numeric cell, unit mismatch, bad rate.
+    MissingMarkerError
+        Requested markers absent from the file.
+    """
+    path = existing_file(path)
+    lines, ends_with_newline = read_lines(path)
+    if not lines[0].startswith("PathFileType"):
+        raise InputFileError(
+            f"{path}: line 1: expected a TRC header starting with 'PathFileType' (OpenSim "
+            f"layout), found {lines[0][:40]!r}"
+        )
+    if len(lines) < 5:
+        raise InputFileError(
+            f"{path}: truncated after line {len(lines)}: a TRC file needs 5 header lines "
+            "(PathFileType, field names, field values, marker names, X1/Y1/Z1)"
+        )
+    fields = [f.strip() for f in lines[1].split("\t")]
+    values = lines[2].split("\t")
+    for required in ("DataRate", "NumFrames", "NumMarkers", "Units"):
+        if required not in fields:
+            raise InputFileError(
+                f"{path}: line 2: expected the TRC header fields {', '.join(_HEADER_FIELDS)}, "
+                f"found {lines[1][:80]!r}"
+            )
+    rate_hz = _header_number(path, fields, values, "DataRate", float)
+    if not rate_hz > 0:
+        raise InputFileError(f"{path}: line 3: DataRate must be positive, found {rate_hz}")
+    n_frames = _header_number(path, fields, values, "NumFrames", int)
+    n_markers = _header_number(path, fields, values, "NumMarkers", int)
+    units = values[fields.index("Units")] if fields.index("Units") < len(values) else ""
+    scale = mm_per_unit(units, path, expect_units=expect_units, convert_units=convert_units)
+
+    name_cells = lines[3].split("\t")
+    if [c.strip() for c in name_cells[:2]] != ["Frame#", "Time"]:
+        raise InputFileError(
+            f"{path}: line 4: expected 'Frame#', 'Time' and the marker names, "
+            f"found {lines[3][:60]!r}"
+        )
+    names = [c.strip() for c in name_cells[2:] if c.strip()]
+    if len(names) != n_markers:
+        raise InputFileError(
+            f"{path}: line 4 names {len(names)} markers but NumMarkers on line 3 is {n_markers}"
+        )
+    axis_cells = [c.strip() for c in lines[4].split("\t")]
+    expected_axes = [f"{axis}{i + 1}" for i in range(n_markers) for axis in "XYZ"]
+    if axis_cells[2 : 2 + 3 * n_markers] != expected_axes:
+        raise InputFileError(
+            f"{path}: line 5: expected the coordinate labels X1 Y1 Z1 ... Z{n_markers} after "
+            f"two empty cells, found {lines[4][:60]!r}"
+        )
+
+    n_cells = 2 + 3 * n_markers
+    rows: list[list[str]] = []
+    line_numbers: list[int] = []
+    for number, line in enumerate(lines[5:], start=6):
+        if not line.strip():
+            continue
+        cells = line.split("\t")
+        if len(cells) > n_cells:
+            if any(c.strip() for c in cells[n_cells:]):
+                raise InputFileError(
+                    f"{path}: line {number} has {len(cells)} cells, expected {n_cells} "
+                    f"(Frame#, Time and 3 per marker for {n_markers} markers)"
+                )
+            cells = cells[:n_cells]
+        elif len(cells) < n_cells:
+            if number == len(lines) and not ends_with_newline:
+                raise InputFileError(
+                    f"{path}: truncated at line {number}: it has {len(cells)} of {n_cells} "
+                    "cells and the file ends without a newline"
+                )
+            cells = cells + [""] * (n_cells - len(cells))
+        rows.append(cells)
+        line_numbers.append(number)
+    if len(rows) != n_frames:
+        last = line_numbers[-1] if line_numbers else 5
+        raise InputFileError(
+            f"{path}: {'truncated' if len(rows) < n_frames else 'too long'}: NumFrames on "
+            f"line 3 is {n_frames} but {len(rows)} frames follow (last data on line {last})"
+        )
+    if not rows:
+        raise InputFileError(f"{path}: the file holds no frames")
+    _check_contiguous(path, rows, line_numbers)
+    table = parse_cells(rows, path, first_line=line_numbers[0])
+    frames = table[:, 0]
+    check_frame_numbers(path, frames, line_numbers, first_column=1)
+    positions = table[:, 2:].reshape(len(rows), n_markers, 3) * scale
+    return make_trajectory(
+        path,
+        names,
+        positions,
+        rate_hz=rate_hz,
+        first_frame=int(frames[0]),
+        requested=markers,
+    )
+
+
+def _check_contiguous(path, rows, line_numbers) -> None:
+    """Blank lines inside the data would shift every cell's reported line; refuse them."""
+    if line_numbers[-1] - line_numbers[0] != len(rows) - 1:
+        gaps = np.flatnonzero(np.diff(line_numbers) != 1)
+        raise InputFileError(
+            f"{path}: blank line after line {line_numbers[gaps[0]]} inside the frame data"
+        )
+
+
+def write_trc(path: str | pathlib.Path, traj: Trajectory, *, decimals: int = 6) -> pathlib.Path:
+    """Write ``traj`` as a TRC file in OpenSim's layout, in mm, atomically.
+
+    Coordinates get ``decimals`` decimals (the round-trip precision); gaps are empty cells.
+    ``Time`` is ``traj.times_s``, and ``Frame#`` counts from ``traj.first_frame``.
+    """
+    path = pathlib.Path(path)
+    for name in traj.markers:
+        if "\t" in name or "\n" in name:
+            raise ValueError(f"marker name {name!r} contains a tab or newline; TRC cannot hold it")
+    rate = format_rate(traj.rate_hz)
+    n_frames, n_markers = traj.n_frames, traj.n_markers
+    header = [
+        f"PathFileType\t4\t(X/Y/Z)\t{path.name}",
+        "\t".join(_HEADER_FIELDS),
+        f"{rate}\t{rate}\t{n_frames}\t{n_markers}\tmm\t{rate}\t{traj.first_frame}\t{n_frames}",
+        "Frame#\tTime\t" + "".join(f"{name}\t\t\t" for name in traj.markers).rstrip("\t"),
+        "\t\t" + "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, n_markers + 1)),
+        "",
+    ]
+    frames = np.arange(n_frames) + traj.first_frame
+    body = format_rows(
+        [frames, traj.times_s],
+        traj.positions.reshape(n_frames, 3 * n_markers),
+        leading_formats=["%d", "%.6f"],
+        decimals=decimals,
+        sep="\t",
+    )
+    return write_text_atomic(path, "\n".join(header) + "\n" + body)

@@ -1,0 +1,183 @@
+"""CSV in Vicon Nexus's ASCII export layout (the "Trajectories" section).
+
+The layout, comma-separated::
+
+    Trajectories
+    100
+    ,,Subject:RWRA,,,Subject:RWRB,,
+    Frame,Sub Frame,X,Y,Z,X,Y,Z
+    ,,mm,mm,mm,mm,mm,mm
+    1,0,x,y,z,x,y,z
+    ...
+
+Each marker name sits above its X column; Nexus prefixes it with the subject name and a
+colon. A gap is an empty cell. The section ends at a blank line or at the end of the file;
+other sections of a Nexus export (Devices, Model Outputs) may precede or follow it.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Sequence
+
+import numpy as np
+
+from jcor.errors import InputFileError
+from jcor.fileio import write_text_atomic
+from recon.formats.reading import existing_file, make_trajectory, read_lines
+from recon.formats.table import check_frame_numbers, format_rate, format_rows, parse_cells
+from recon.formats.units import mm_per_unit
+from recon.trajectory import Trajectory
+
+SECTION = "Trajectories"
+
+
+def _strip_subject(names: list[str]) -> list[str]:
+    """Drop a ``Subject:`` prefix, unless that would make two names equal."""
+    stripped = [name.split(":", 1)[1] if ":" in name else name for name in names]
+    return stripped if len(set(stripped)) == len(stripped) else names
+
+
+def read_vicon_csv(
+    path: str | pathlib.Path,
+    *,
+    markers: Sequence[str] | None = None,
+    expect_units: str = "mm",
+    convert_units: bool = False,
+) -> Trajectory:
+    """Read the Trajectories section of a Vicon Nexus CSV export into a trajectory in mm.
+
+    Marker names lose their ``Subject:`` prefix (kept only if removing it would make two
+    names equal). Parameters and errors are as for :func:`recon.formats.trc.read_trc`.
+    """
+    path = existing_file(path)
+    lines, ends_with_newline = read_lines(path)
+    starts = [i for i, line in enumerate(lines) if line.split(",", 1)[0].strip() == SECTION]
+    if not starts:
+        raise InputFileError(
+            f"{path}: expected a line 'Trajectories' starting the marker section of a Vicon "
+            f"Nexus CSV export; line 1 is {lines[0][:40]!r}"
+        )
+    top = starts[0]  # 0-based index of the "Trajectories" line
+    if len(lines) < top + 5:
+        raise InputFileError(
+            f"{path}: truncated after line {len(lines)}: the Trajectories section needs the "
+            "rate, marker-name, Frame/Sub Frame and units lines"
+        )
+    rate_text = lines[top + 1].split(",", 1)[0].strip()
+    try:
+        rate_hz = float(rate_text)
+    except ValueError:
+        raise InputFileError(
+            f"{path}: line {top + 2}: expected the frame rate in Hz, found {rate_text!r}"
+        ) from None
+    if not rate_hz > 0:
+        raise InputFileError(
+            f"{path}: line {top + 2}: the frame rate must be positive, found {rate_text}"
+        )
+
+    name_cells = [c.strip() for c in lines[top + 2].split(",")]
+    header_cells = [c.strip() for c in lines[top + 3].split(",")]
+    while header_cells and not header_cells[-1]:
+        header_cells.pop()
+    n_markers = (len(header_cells) - 2) // 3
+    expected_header = ["Frame", "Sub Frame", *["X", "Y", "Z"] * n_markers]
+    if header_cells != expected_header or n_markers == 0:
+        raise InputFileError(
+            f"{path}: line {top + 4}: expected 'Frame,Sub Frame' followed by X,Y,Z for each "
+            f"marker, found {lines[top + 3][:60]!r}"
+        )
+    n_cells = 2 + 3 * n_markers
+    name_cells = name_cells + [""] * (n_cells - len(name_cells))
+    names = name_cells[2:n_cells:3]
+    misplaced = [
+        c for i, c in enumerate(name_cells) if c and (i < 2 or (i - 2) % 3 or i >= n_cells)
+    ]
+    if misplaced or not all(names):
+        raise InputFileError(
+            f"{path}: line {top + 3}: expected one marker name above each X column "
+            f"({n_markers} markers), found {lines[top + 2][:60]!r}"
+        )
+    unit_cells = [c.strip() for c in lines[top + 4].split(",")][2:n_cells]
+    distinct_units = sorted(set(unit_cells))
+    if len(unit_cells) != 3 * n_markers or len(distinct_units) != 1:
+        raise InputFileError(
+            f"{path}: line {top + 5}: expected one length unit (e.g. mm) under every X, Y and Z "
+            f"column, found {lines[top + 4][:60]!r}"
+        )
+    scale = mm_per_unit(
+        distinct_units[0], path, expect_units=expect_units, convert_units=convert_units
+    )
+
+    rows: list[list[str]] = []
+    for number, line in enumerate(lines[top + 5 :], start=top + 6):
+        if not line.strip(", \t"):
+            break  # end of the Trajectories section
+        cells = line.split(",")
+        if len(cells) > n_cells and not any(c.strip() for c in cells[n_cells:]):
+            cells = cells[:n_cells]
+        if len(cells) != n_cells:
+            truncated = number == len(lines) and not ends_with_newline
+            raise InputFileError(
+                f"{path}: {'truncated at ' if truncated else ''}line {number}: it has "
+                f"{len(cells)} cells, expected {n_cells} (Frame, Sub Frame and X,Y,Z for "
+                f"{n_markers} markers)"
+            )
+        rows.append(cells)
+    if not rows:
+        raise InputFileError(f"{path}: the Trajectories section holds no frames")
+    first_line = top + 6
+    table = parse_cells(rows, path, first_line=first_line)
+    line_numbers = np.arange(len(rows)) + first_line
+    check_frame_numbers(path, table[:, 0], line_numbers, first_column=1)
+    positions = table[:, 2:].reshape(len(rows), n_markers, 3) * scale
+    return make_trajectory(
+        path,
+        _strip_subject(names),
+        positions,
+        rate_hz=rate_hz,
+        first_frame=int(table[0, 0]),
+        requested=markers,
+    )
+
+
+def write_vicon_csv(
+    path: str | pathlib.Path,
+    traj: Trajectory,
+    *,
+    decimals: int = 6,
+    subject: str | None = None,
+) -> pathlib.Path:
+    """Write ``traj`` in Vicon Nexus's CSV export layout, in mm, atomically.
+
+    Parameters
+    ----------
+    decimals : int
+        Decimals per coordinate (the round-trip precision); Nexus itself writes fewer.
+    subject : str, optional
+        Written as the ``Subject:`` prefix of every marker name, as Nexus does.
+    """
+    path = pathlib.Path(path)
+    for name in traj.markers:
+        if "," in name or "\n" in name:
+            raise ValueError(
+                f"marker name {name!r} contains a comma or newline; CSV cannot hold it"
+            )
+    prefix = f"{subject}:" if subject else ""
+    n_frames, n_markers = traj.n_frames, traj.n_markers
+    header = [
+        SECTION,
+        format_rate(traj.rate_hz),
+        ",," + ",,,".join(f"{prefix}{name}" for name in traj.markers) + ",,",
+        "Frame,Sub Frame," + ",".join(["X,Y,Z"] * n_markers),
+        ",," + ",".join(["mm"] * (3 * n_markers)),
+    ]
+    frames = np.arange(n_frames) + traj.first_frame
+    body = format_rows(
+        [frames, np.zeros(n_frames, dtype=int)],
+        traj.positions.reshape(n_frames, 3 * n_markers),
+        leading_formats=["%d", "%d"],
+        decimals=decimals,
+        sep=",",
+    )
+    return write_text_atomic(path, "\n".join(header) + "\n" + body)
