@@ -52,3 +52,46 @@ def disc_image(
         info = np.iinfo(dtype)
         return np.clip(np.rint(img), info.min, info.max).astype(dtype)
     return img.astype(dtype)
+
+
+def look_at_camera(
+    name, center_world, target_world, *, size=(640, 480), f_px=900.0, dist=(0.0, 0.0, 0.0, 0.0, 0.0)
+):
+    """A Camera at ``center_world`` (mm) looking at ``target_world``, OpenCV axes."""
+    from calib.camera import Camera
+    from calib.transform import RigidTransform
+
+    c = np.asarray(center_world, float)
+    z = np.asarray(target_world, float) - c
+    z /= np.linalg.norm(z)
+    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(z, up)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])  # rows: camera axes in world
+    K = np.array([[f_px, 0, (size[0] - 1) / 2], [0, f_px, (size[1] - 1) / 2], [0, 0, 1.0]])
+    return Camera(
+        name=name,
+        size=size,
+        K=K,
+        dist=np.asarray(dist, float),
+        cam_from_world=RigidTransform(R, -R @ c),
+    )
+
+
+def four_camera_rig(distance_mm=1000.0, *, size=(640, 480), f_px=900.0, distorted=True):
+    """Four cameras on a ring ~1 m from the origin, slightly above, looking at the origin."""
+    from calib.rig import Rig
+
+    cams = []
+    for k in range(4):
+        a = np.deg2rad(45 + 90 * k)
+        centre = distance_mm * np.array([np.cos(a) * 0.9, np.sin(a) * 0.9, 0.45])
+        dist = (-0.08 + 0.01 * k, 0.03, 0.0005, -0.0003, 0.0) if distorted else (0,) * 5
+        cams.append(look_at_camera(f"cam{k}", centre, (0, 0, 0), size=size, f_px=f_px, dist=dist))
+    return Rig(cameras=tuple(cams))
+
+
+def project_all(rig, points_world) -> np.ndarray:
+    """(C, N, 2) distorted pixels of ``points_world`` (N, 3) in each camera of ``rig``."""
+    return np.stack([cam.project(points_world) for cam in rig.cameras])

@@ -1,0 +1,105 @@
+"""Triangulation round trips against exact projections, and a pycolmap cross-check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from recon.triangulate import (
+    ViewGeometry,
+    refine_points,
+    reprojection_errors_px,
+    triangulate,
+    triangulate_dlt,
+)
+from tests.recon.synthetic import four_camera_rig, project_all
+
+
+def _normalised(rig, pixels):
+    return np.stack([cam.undistort(px) for cam, px in zip(rig.cameras, pixels, strict=True)])
+
+
+def test_round_trip_exact(rng):
+    rig = four_camera_rig()
+    X = rng.uniform(-80, 80, (50, 3))
+    xy = _normalised(rig, project_all(rig, X))
+    tri = triangulate(ViewGeometry.from_cameras(rig), xy)
+    assert tri.points.shape == (50, 3) and tri.residual_px.shape == (50,)
+    assert np.abs(tri.points - X).max() < 1e-6
+    assert tri.residual_px.max() < 1e-6
+    assert np.all(tri.n_views == 4)
+
+
+def test_two_views_and_missing(rng):
+    rig = four_camera_rig()
+    X = rng.uniform(-50, 50, (6, 3))
+    xy = _normalised(rig, project_all(rig, X))
+    xy[0, 2:] = np.nan  # points 0,1 in 4 views
+    xy[1, 3:] = np.nan  # point 2 in 3 views, 3.. in 2 views
+    xy[2, 5] = np.nan  # point 5 in 1 view -> NaN
+    tri = triangulate(ViewGeometry.from_cameras(rig), xy)
+    np.testing.assert_array_equal(tri.n_views, [4, 4, 3, 2, 2, 1])
+    assert np.abs(tri.points[:5] - X[:5]).max() < 1e-6
+    assert np.isnan(tri.points[5]).all() and np.isnan(tri.residual_px[5])
+
+
+def test_refinement_beats_dlt_with_noise(rng):
+    rig = four_camera_rig()
+    geo = ViewGeometry.from_cameras(rig)
+    X = rng.uniform(-80, 80, (200, 3))
+    px = project_all(rig, X)
+    px[1] += rng.normal(0, 0.5, px[1].shape)  # one bad camera makes DLT's algebraic error show
+    px += rng.normal(0, 0.1, px.shape)
+    xy = _normalised(rig, px)
+    X0 = triangulate_dlt(geo.cam_from_world, xy)
+    X1, rms = refine_points(geo.cam_from_world, geo.focal_px, xy, X0)
+    e0 = reprojection_errors_px(geo.cam_from_world, geo.focal_px, xy, X0)
+    e1 = reprojection_errors_px(geo.cam_from_world, geo.focal_px, xy, X1)
+    assert (e1**2).sum() < (e0**2).sum()
+    np.testing.assert_allclose(rms, np.sqrt((e1**2).mean(axis=0)), rtol=1e-9)
+    assert np.sqrt(((X1 - X) ** 2).sum(axis=1).mean()) < 0.5
+
+
+def test_shape_errors():
+    with pytest.raises(ValueError, match="xy: expected shape"):
+        triangulate_dlt(np.zeros((2, 3, 4)), np.zeros((3, 5, 2)))
+
+
+def test_matches_pycolmap_estimate_triangulation(rng):
+    pycolmap = pytest.importorskip("pycolmap")
+    rig = four_camera_rig(distorted=False)
+    geo = ViewGeometry.from_cameras(rig)
+    X = rng.uniform(-60, 60, (10, 3))
+    px = project_all(rig, X) + rng.normal(0, 0.3, (4, 10, 2))
+    ours = triangulate(geo, _normalised(rig, px)).points
+    cams, poses = [], []
+    for cam in rig.cameras:
+        K = cam.K
+        cams.append(
+            pycolmap.Camera(
+                model="PINHOLE",
+                width=cam.size[0],
+                height=cam.size[1],
+                params=[K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
+            )
+        )
+        poses.append(
+            pycolmap.Rigid3d(
+                pycolmap.Rotation3d(cam.cam_from_world.rotation), cam.cam_from_world.translation
+            )
+        )
+    diffs, theirs_all = [], []
+    for n in range(10):
+        # Same K and same pixels on both sides, so the pixel-origin conventions cancel.
+        res = pycolmap.estimate_triangulation(px[:, n], poses, cams)
+        assert res is not None
+        theirs = np.asarray(res["xyz"])
+        assert np.asarray(res["inliers"]).all()
+        diffs.append(np.linalg.norm(theirs - ours[n]))
+        theirs_all.append(theirs)
+    assert max(diffs) < 0.05, diffs
+    # Ours minimises the pixel reprojection error, so it is never worse than pycolmap's.
+    xy = _normalised(rig, px)
+    e_ours = reprojection_errors_px(geo.cam_from_world, geo.focal_px, xy, ours)
+    e_theirs = reprojection_errors_px(geo.cam_from_world, geo.focal_px, xy, np.array(theirs_all))
+    assert (e_ours**2).sum() <= (e_theirs**2).sum() + 1e-9
