@@ -1,0 +1,109 @@
+"""Multi-view correspondence: exact recovery, occlusion, ghost rejection with crossing rays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from recon.match import MatchOptions, epipolar_distance_px, match_points
+from recon.triangulate import ViewGeometry
+from tests.recon.synthetic import four_camera_rig, project_all
+
+
+def _blobs(rig, X, rng, hide=()):
+    """Per-camera normalised blob lists (shuffled) and the permutation used."""
+    px = project_all(rig, X)
+    out, perms = [], []
+    for c, cam in enumerate(rig.cameras):
+        vis = np.array([(c, n) not in hide for n in range(len(X))])
+        idx = np.nonzero(vis)[0]
+        perm = rng.permutation(idx)
+        out.append(cam.undistort(px[c, perm]))
+        perms.append(perm)
+    return out, perms
+
+
+def _assign(found, X):
+    d = np.linalg.norm(found[:, None] - X[None], axis=-1)
+    return d.min(axis=1), d.argmin(axis=1)
+
+
+def test_epipolar_distance_zero_for_true_matches(rng):
+    rig = four_camera_rig()
+    geo = ViewGeometry.from_cameras(rig)
+    X = rng.uniform(-50, 50, (5, 3))
+    xy = [cam.undistort(p) for cam, p in zip(rig.cameras, project_all(rig, X), strict=True)]
+    d = epipolar_distance_px(geo, 0, 2, xy[0], xy[2])
+    assert d.shape == (5, 5)
+    assert np.abs(np.diag(d)).max() < 1e-6
+    assert np.min(d + np.eye(5) * 1e9) > 0.1
+
+
+def test_hand_sized_cloud_with_occlusion(rng):
+    rig = four_camera_rig()
+    geo = ViewGeometry.from_cameras(rig)
+    X = rng.uniform(-60, 60, (7, 3))
+    hide = {(0, 1), (1, 1), (2, 3)}  # marker 1 in two views only, marker 3 in three
+    xy, _ = _blobs(rig, X, rng, hide)
+    fp = match_points(geo, xy)
+    assert len(fp) == 7 and fp.points.shape == (7, 3) and fp.blob_index.shape == (7, 4)
+    err, which = _assign(fp.points, X)
+    assert err.max() < 1e-6 and sorted(which) == list(range(7))
+    views = dict(zip(which, fp.n_views, strict=True))
+    assert views[1] == 2 and views[3] == 3 and views[0] == 4
+    assert fp.residual_px.max() < 1e-6
+
+
+def test_ghost_from_deliberately_crossing_rays_is_rejected(rng):
+    rig = four_camera_rig()
+    geo = ViewGeometry.from_cameras(rig)
+    c0, c1 = rig.cameras[0].center_world, rig.cameras[1].center_world
+    G = np.array([5.0, -3.0, 10.0])
+    A = G + 40.0 * (G - c0) / np.linalg.norm(G - c0)  # on cam0's ray through G
+    B = G + 40.0 * (G - c1) / np.linalg.norm(G - c1)  # on cam1's ray through G
+    X = np.stack([A, B])
+    xy, _ = _blobs(rig, X, rng)
+    # The crossing really exists: cam0's A and cam1's B meet at G.
+    a0 = np.argmin(
+        np.linalg.norm(xy[0] - rig.cameras[0].undistort(rig.cameras[0].project(A[None])), axis=1)
+    )
+    b1 = np.argmin(
+        np.linalg.norm(xy[1] - rig.cameras[1].undistort(rig.cameras[1].project(B[None])), axis=1)
+    )
+    assert epipolar_distance_px(geo, 0, 1, xy[0], xy[1])[a0, b1] < 1e-6
+    for hide in [set(), {(2, 1), (3, 0)}]:  # all views; then A in 0,1,2 and B in 0,1,3
+        xy, _ = _blobs(rig, X, rng, hide)
+        fp = match_points(geo, xy)
+        assert len(fp) == 2
+        err, which = _assign(fp.points, X)
+        assert err.max() < 1e-6 and set(which) == {0, 1}
+        assert np.linalg.norm(fp.points - G, axis=1).min() > 30
+
+
+def test_noise_and_diameter(rng):
+    rig = four_camera_rig()
+    geo = ViewGeometry.from_cameras(rig)
+    X = rng.uniform(-60, 60, (7, 3))
+    px = project_all(rig, X) + rng.normal(0, 0.2, (4, 7, 2))
+    xy = [cam.undistort(p) for cam, p in zip(rig.cameras, px, strict=True)]
+    radius = []
+    for cam in rig.cameras:
+        depth = cam.cam_from_world.apply(X)[:, 2]
+        radius.append(5.0 * cam.K[0, 0] / depth)  # 10 mm markers
+    fp = match_points(geo, xy, radius_px=radius)
+    assert len(fp) == 7
+    err, _ = _assign(fp.points, X)
+    assert err.max() < 0.5
+    np.testing.assert_allclose(fp.diameter_mm, 10.0, rtol=0.01)
+    assert np.all(fp.residual_px < 0.6)
+
+
+def test_empty_views_and_options():
+    rig = four_camera_rig()
+    geo = ViewGeometry.from_cameras(rig)
+    fp = match_points(geo, [np.zeros((0, 2))] * 4)
+    assert len(fp) == 0 and fp.blob_index.shape == (0, 4)
+    with pytest.raises(ValueError, match="expected 4 cameras"):
+        match_points(geo, [np.zeros((0, 2))] * 3)
+    with pytest.raises(ValueError, match="min_views"):
+        MatchOptions(min_views=1)
