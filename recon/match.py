@@ -205,9 +205,9 @@ def match_points(
     if len(H) == 0:
         return FramePoints.empty(C)
     # 3. Refine every hypothesis on its full support; drop the poorly fitting ones.
-    O = _gather(obs, H)
-    X = triangulate_dlt(P, O)
-    X, res = refine_points(P, geometry.focal_px, O, X)
+    obs_h = _gather(obs, H)
+    X = triangulate_dlt(P, obs_h)
+    X, res = refine_points(P, geometry.focal_px, obs_h, X)
     keep = np.isfinite(res) & (res <= opt.max_residual_px)
     H, X, res = H[keep], X[keep], res[keep]
     n_views = (H >= 0).sum(axis=1)

@@ -118,7 +118,7 @@ def triangulate_dlt(cam_from_world, xy) -> np.ndarray:
     """
     P = check_shape("cam_from_world", cam_from_world, ("C", 3, 4))
     obs = check_shape("xy", xy, (P.shape[0], None, 2))
-    C, N = obs.shape[:2]
+    N = obs.shape[1]
     out = np.full((N, 3), np.nan)
     if N == 0:
         return out
@@ -204,7 +204,7 @@ def refine_points(cam_from_world, focal_px, xy, points, iterations: int = 6):
         r = (proj - x_obs[:, valid]) * w[:, valid]  # (C, n, 2)
         inv_z = 1.0 / z
         # d(proj)/d(Xc): [[1/z, 0, -x/z^2], [0, 1/z, -y/z^2]]
-        dp = np.zeros(Xc.shape[:2] + (2, 3))
+        dp = np.zeros((*Xc.shape[:2], 2, 3))
         dp[..., 0, 0] = inv_z
         dp[..., 1, 1] = inv_z
         dp[..., 0, 2] = -Xc[..., 0] * inv_z**2
