@@ -1,0 +1,193 @@
+"""Motion of the synthetic hand: finger flexion-extension trials and a rigid hand motion.
+
+A trial follows the paper's protocol: each cycle starts at natural full extension, flexes to
+natural full flexion and returns; optionally it passes through a hyperextension before the
+next cycle. Each joint has its own amplitude and pace (a lag within the cycle), so the three
+joints do not move in lock-step. On top of that the whole hand moves rigidly,
+``world_from_wrist(t)``, so that the wrist frame is exercised.
+
+Shapes: ``(T,)`` times in s; ``(T, 3)`` joint angles in degrees (DIP, PIP, MCP);
+``(T, 3, 3)`` rotations and ``(T, 3)`` translations (mm) of ``world_from_wrist``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from jcor.shapes import check_shape
+
+
+def _vec3(name: str, value, *, nonneg: bool = False) -> tuple[float, float, float]:
+    v = check_shape(name, value, (3,))
+    if not np.all(np.isfinite(v)) or (nonneg and np.any(v < 0)):
+        raise ValueError(
+            f"{name}: expected three finite{' non-negative' if nonneg else ''} "
+            f"numbers, got {list(np.atleast_1d(value))}"
+        )
+    return tuple(float(x) for x in v)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlexionMotion:
+    """Flexion-extension cycles of DIP, PIP and MCP.
+
+    Attributes
+    ----------
+    rate_hz : float
+        Frame rate (120 Hz like the paper's Vicon 512).
+    cycles : int
+        Number of flexion-extension cycles.
+    cycle_s : float
+        Duration of one cycle, s.
+    extension_deg : (3,) float
+        Natural full extension (the start of each cycle) of DIP, PIP, MCP, deg.
+    flexion_deg : (3,) float
+        Natural full flexion of DIP, PIP, MCP, deg (the paper's subject: about 70, 100, 85).
+    lag : (3,) float
+        The pace of each joint: a delay as a fraction of the cycle (0 = in phase). A joint
+        that lags flexes later and extends later.
+    hyperextension_deg : (3,) float
+        Hyperextension reached after each cycle's return (0 = none), deg, ≥ 0.
+    amplitude_jitter : float
+        Relative random variation of each cycle's flexion amplitude (0 = identical cycles).
+    """
+
+    rate_hz: float = 120.0
+    cycles: int = 3
+    cycle_s: float = 2.0
+    extension_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    flexion_deg: tuple[float, float, float] = (70.0, 100.0, 85.0)
+    lag: tuple[float, float, float] = (0.08, 0.04, 0.0)
+    hyperextension_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    amplitude_jitter: float = 0.05
+
+    def __post_init__(self) -> None:
+        for key in ("rate_hz", "cycle_s"):
+            v = float(getattr(self, key))
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{key}: must be > 0, got {getattr(self, key)}")
+            object.__setattr__(self, key, v)
+        if int(self.cycles) != self.cycles or self.cycles < 1:
+            raise ValueError(f"cycles: must be a whole number ≥ 1, got {self.cycles}")
+        object.__setattr__(self, "cycles", int(self.cycles))
+        object.__setattr__(self, "extension_deg", _vec3("extension_deg", self.extension_deg))
+        object.__setattr__(self, "flexion_deg", _vec3("flexion_deg", self.flexion_deg))
+        object.__setattr__(self, "lag", _vec3("lag", self.lag, nonneg=True))
+        object.__setattr__(
+            self,
+            "hyperextension_deg",
+            _vec3("hyperextension_deg", self.hyperextension_deg, nonneg=True),
+        )
+        if np.any(np.array(self.flexion_deg) <= np.array(self.extension_deg)):
+            raise ValueError(
+                f"flexion_deg: must exceed extension_deg joint by joint, got "
+                f"{list(self.flexion_deg)} and {list(self.extension_deg)}"
+            )
+        if not (0 <= float(self.amplitude_jitter) < 0.5):
+            raise ValueError(f"amplitude_jitter: must be in [0, 0.5), got {self.amplitude_jitter}")
+
+    @property
+    def n_frames(self) -> int:
+        return int(round(self.cycles * self.cycle_s * self.rate_hz))
+
+    def times_s(self) -> np.ndarray:
+        """(T,) frame times, s."""
+        return np.arange(self.n_frames) / self.rate_hz
+
+    def angles_deg(self, rng: np.random.Generator) -> np.ndarray:
+        """Joint angles ``(T, 3)`` (DIP, PIP, MCP), deg; ``rng`` draws the cycle jitter."""
+        t = self.times_s()
+        ext = np.array(self.extension_deg)
+        amp = np.array(self.flexion_deg) - ext
+        hyper = np.array(self.hyperextension_deg)
+        jitter = 1.0 + self.amplitude_jitter * rng.uniform(-1, 1, size=(self.cycles + 1, 3))
+        jitter[0] = np.minimum(jitter[0], 1.0)
+        out = np.empty((t.size, 3))
+        for j in range(3):
+            phase = t / self.cycle_s - self.lag[j]
+            cycle = np.clip(np.floor(phase).astype(int), -1, self.cycles - 1)
+            frac = phase - np.floor(phase)
+            if hyper[j] > 0:
+                # 80 % of the cycle flexes, 20 % passes through hyperextension.
+                flex = np.where(frac < 0.8, 0.5 * (1 - np.cos(2 * np.pi * frac / 0.8)), 0.0)
+                hyp = np.where(frac >= 0.8, 0.5 * (1 - np.cos(2 * np.pi * (frac - 0.8) / 0.2)), 0)
+            else:
+                flex = 0.5 * (1 - np.cos(2 * np.pi * frac))
+                hyp = np.zeros_like(frac)
+            scale = jitter[cycle + 1, j]
+            before = phase < 0  # a lagging joint rests at extension until its cycle starts
+            value = ext[j] + scale * amp[j] * flex - hyper[j] * hyp
+            out[:, j] = np.where(before, ext[j], value)
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class RigidMotion:
+    """A smooth rigid motion of the hand about a base pose.
+
+    ``world_from_wrist(t) = Translate(base + Σ a_k sin(2π f_k t + φ_k)) · Rot(base) · Rot(δ(t))``
+    with δ(t) a small rotation vector made of sinusoids of random phase.
+
+    Attributes
+    ----------
+    base_position_mm : (3,) float
+        The wrist origin at rest, world mm.
+    base_rotation_deg : (3,) float
+        Rodrigues vector (deg) of world_from_wrist at rest. The default (−120° about
+        (1, 1, 1)/√3) turns {w}'s x (dorsal) to world +z (up) and its y (distal) to world +x:
+        the palm faces the floor and the fingers point along +x.
+    translation_amplitude_mm : (3,) float
+        Amplitude of the translation sinusoid along world x, y, z.
+    rotation_amplitude_deg : (3,) float
+        Amplitude of the rotation sinusoid about the wrist's x, y, z.
+    period_s : float
+        Mean period of the sinusoids; each axis gets a random period within ±30 %.
+    """
+
+    base_position_mm: tuple[float, float, float] = (-70.0, 0.0, 0.0)
+    base_rotation_deg: tuple[float, float, float] = (-69.282, -69.282, -69.282)
+    translation_amplitude_mm: tuple[float, float, float] = (25.0, 25.0, 15.0)
+    rotation_amplitude_deg: tuple[float, float, float] = (8.0, 8.0, 8.0)
+    period_s: float = 4.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "base_position_mm", _vec3("base_position_mm", self.base_position_mm)
+        )
+        object.__setattr__(
+            self, "base_rotation_deg", _vec3("base_rotation_deg", self.base_rotation_deg)
+        )
+        object.__setattr__(
+            self,
+            "translation_amplitude_mm",
+            _vec3("translation_amplitude_mm", self.translation_amplitude_mm, nonneg=True),
+        )
+        object.__setattr__(
+            self,
+            "rotation_amplitude_deg",
+            _vec3("rotation_amplitude_deg", self.rotation_amplitude_deg, nonneg=True),
+        )
+        if not (np.isfinite(self.period_s) and self.period_s > 0):
+            raise ValueError(f"period_s: must be > 0, got {self.period_s}")
+
+    def world_from_wrist(self, times_s, rng: np.random.Generator):
+        """Rotations ``(T, 3, 3)`` and translations ``(T, 3)`` mm at ``times_s`` ``(T,)``."""
+        import cv2
+
+        t = check_shape("times_s", times_s, (None,))
+        freq = 1.0 / (self.period_s * rng.uniform(0.7, 1.3, size=(2, 3)))
+        phase = rng.uniform(0, 2 * np.pi, size=(2, 3))
+        trans = np.array(self.base_position_mm) + np.array(self.translation_amplitude_mm) * np.sin(
+            2 * np.pi * freq[0] * t[:, None] + phase[0]
+        )
+        dvec = np.deg2rad(self.rotation_amplitude_deg) * np.sin(
+            2 * np.pi * freq[1] * t[:, None] + phase[1]
+        )
+        R0, _ = cv2.Rodrigues(np.deg2rad(np.array(self.base_rotation_deg)).reshape(3, 1))
+        R = np.empty((t.size, 3, 3))
+        for k in range(t.size):
+            dR, _ = cv2.Rodrigues(dvec[k].reshape(3, 1))
+            R[k] = R0 @ dR
+        return R, trans

@@ -1,0 +1,130 @@
+"""A synthetic camera rig: cameras on a ring around the capture volume, like a Vicon 512 rig.
+
+World frame: z up, millimetres; the capture volume is centred on ``look_at_mm``. Camera k sits
+at azimuth ``azimuth_start_deg + k · 360°/n`` (measured from +x towards +y), at
+``distance_mm`` from the look-at point and ``elevation_deg`` above its horizontal plane, and
+looks at it with its image x axis horizontal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.camera import Camera, DistortionModel
+from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
+from calib.transform import RigidTransform
+
+
+@dataclass(frozen=True, kw_only=True)
+class RigSpec:
+    """Parameters of :func:`make_rig`.
+
+    Attributes
+    ----------
+    n_cameras : int
+    width_px, height_px : int
+        Image size (the Vicon MX13's 1280 × 1024 by default).
+    focal_px : float
+        Focal length in pixels (fx = fy).
+    distance_mm : float
+        Camera centre to the look-at point.
+    elevation_deg : float
+        Angle of the camera above the horizontal plane through the look-at point.
+    azimuth_start_deg : float
+        Azimuth of the first camera.
+    look_at_mm : (3,) float
+    distortion : (5,) float
+        OpenCV k1 k2 p1 p2 k3, the same for every camera.
+    name_prefix : str
+        Cameras are named ``<prefix>0``, ``<prefix>1``, ...
+    """
+
+    n_cameras: int = 4
+    width_px: int = 1280
+    height_px: int = 1024
+    focal_px: float = 1800.0
+    distance_mm: float = 1000.0
+    elevation_deg: float = 40.0
+    azimuth_start_deg: float = 45.0
+    look_at_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    distortion: tuple[float, ...] = (-0.08, 0.04, 0.0, 0.0, 0.0)
+    name_prefix: str = "cam"
+
+    def __post_init__(self) -> None:
+        for key in ("n_cameras", "width_px", "height_px"):
+            v = getattr(self, key)
+            if int(v) != v or v < 1:
+                raise ValueError(f"{key}: must be a whole number ≥ 1, got {v}")
+            object.__setattr__(self, key, int(v))
+        for key in ("focal_px", "distance_mm"):
+            v = float(getattr(self, key))
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{key}: must be > 0, got {getattr(self, key)}")
+            object.__setattr__(self, key, v)
+        if not -89.0 <= float(self.elevation_deg) <= 89.0:
+            raise ValueError(f"elevation_deg: must be within ±89, got {self.elevation_deg}")
+        dist = np.asarray(self.distortion, dtype=float).ravel()
+        if dist.size != 5 or not np.all(np.isfinite(dist)):
+            raise ValueError(
+                f"distortion: expected 5 numbers k1 k2 p1 p2 k3, got {self.distortion}"
+            )
+        object.__setattr__(self, "distortion", tuple(float(v) for v in dist))
+        look = np.asarray(self.look_at_mm, dtype=float).ravel()
+        if look.size != 3:
+            raise ValueError(f"look_at_mm: expected 3 numbers, got {self.look_at_mm}")
+        object.__setattr__(self, "look_at_mm", tuple(float(v) for v in look))
+
+
+def look_at(center_world, target_world, up_world=(0.0, 0.0, 1.0)) -> RigidTransform:
+    """``cam_from_world`` of an OpenCV camera at ``center_world`` (3,) looking at
+    ``target_world`` (3,), with image y pointing as much as possible against ``up_world``."""
+    c = np.asarray(center_world, dtype=float)
+    z = np.asarray(target_world, dtype=float) - c
+    z /= np.linalg.norm(z)
+    up = np.asarray(up_world, dtype=float)
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("look_at: viewing direction parallel to up; choose another up")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])  # rows: camera axes in world
+    return RigidTransform(R, -R @ c)
+
+
+def make_rig(spec: RigSpec) -> Rig:
+    """The rig described by ``spec`` (no randomness: the same spec gives the same rig)."""
+    K = np.array(
+        [
+            [spec.focal_px, 0.0, (spec.width_px - 1) / 2],
+            [0.0, spec.focal_px, (spec.height_px - 1) / 2],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    target = np.array(spec.look_at_mm)
+    el = np.deg2rad(spec.elevation_deg)
+    cams = []
+    for k in range(spec.n_cameras):
+        az = np.deg2rad(spec.azimuth_start_deg + 360.0 * k / spec.n_cameras)
+        offset = spec.distance_mm * np.array(
+            [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)]
+        )
+        cams.append(
+            Camera(
+                name=f"{spec.name_prefix}{k}",
+                size=(spec.width_px, spec.height_px),
+                K=K,
+                dist=np.array(spec.distortion),
+                cam_from_world=look_at(target + offset, target),
+                model=DistortionModel.OPENCV,
+            )
+        )
+    meta = RigMetadata(
+        units="mm",
+        world_frame=WorldFrame.BOARD,
+        up_axis=UpAxis.Z,
+        method="synthetic",
+        extra={"generator": "jcor synth_render", "truth": True},
+    )
+    return Rig(cameras=tuple(cams), metadata=meta)
