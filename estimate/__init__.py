@@ -1,0 +1,24 @@
+"""Joint centres of rotation from marker trajectories (the seed paper's method, improved).
+
+Data flow::
+
+    Trajectory (T, M, 3) mm  ──wrist_frame──►  finger markers in {w}, projected on x-y
+        (T, 4, 2)  ──directions (u_i)──►  link model (paper | consistent)
+        ──optimize (nlopt LD_SLSQP, analytic gradient)──►  |d_i|, |L_i|, C_i(t)
+
+Modules, one concept each:
+
+- :mod:`estimate.wrist_frame`: the wrist frame {w} (eqs 1-5) and the hand-side check;
+- :mod:`estimate.directions`: the direction u_i of d_i (closed form, and eq 12 for reference);
+- :mod:`estimate.link_models`: internal link lengths |L_i(t)| and their Jacobian for the
+  ``paper`` and ``consistent`` models;
+- :mod:`estimate.optimize`: the eq 14 cost, its gradient, and the bounded SLSQP solve;
+- :mod:`estimate.trial`: from a Trajectory to a checked finger in {w}, and one trial's result;
+- :mod:`estimate.table`: several trials as the paper's Table 1;
+- :mod:`estimate.report` and :mod:`estimate.plots`: JSON and figures (I/O at the edge);
+- :mod:`estimate.cli`: ``jcor estimate``.
+
+Point order everywhere in this package: index 0..3 = TIP, DIP, PIP, MCP (markers M_i and
+centres C_i); joint index i = 1, 2, 3 = DIP, PIP, MCP; ``d`` and ``L`` are length-3 arrays
+``[|d_1|, |d_2|, |d_3|]`` and ``[|L_1|, |L_2|, |L_3|]``.
+"""

@@ -28,7 +28,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("synth_render.demo_cli", "the validation chain on a small built-in scene"),
 }
 
-log = logging.getLogger("jcor")
+# jcor's own packages log at the chosen level; third-party libraries only warn.
+PACKAGES = ("jcor", "calib", "recon", "estimate", "synth_render")
 
 
 def _build_parser(argv: Sequence[str]) -> tuple[argparse.ArgumentParser, object | None]:
@@ -67,7 +68,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose else logging.INFO)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    for package in PACKAGES:
+        logging.getLogger(package).setLevel(level)
     if getattr(args, "_missing", None):
         print(f"jcor: {args._missing}", file=sys.stderr)
         return 2

@@ -1,0 +1,175 @@
+"""``jcor estimate TRIAL... [--hand ...] [--model ...] [--json OUT] [--plot DIR]``.
+
+Reads each trial (C3D, TRC or Vicon CSV), fills short gaps with a cubic spline, estimates the
+joint centres, prints the paper's Table 1 and writes the JSON and the figures. A trial that
+cannot be used is reported and skipped; the others still run, and the exit code is 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "trials",
+        nargs="+",
+        type=Path,
+        metavar="TRIAL",
+        help="marker trajectories (.c3d, .trc, .csv), one flexion-extension trial each, in mm",
+    )
+    parser.add_argument(
+        "--hand",
+        choices=("right", "left"),
+        default="right",
+        help="which hand (default: right); checked against the data",
+    )
+    parser.add_argument(
+        "--model",
+        choices=("paper", "consistent"),
+        default="consistent",
+        help="joint-centre model (default: consistent; paper = the seed's, biased by up to ~1 mm)",
+    )
+    parser.add_argument(
+        "--mcp-reference",
+        choices=("axis", "mid"),
+        default="axis",
+        help="direction proximal of MCP: the wrist frame's -y axis (default) "
+        "or the line to the wrist midpoint",
+    )
+    parser.add_argument("--json", type=Path, metavar="OUT", help="write results as JSON")
+    parser.add_argument(
+        "--plot", type=Path, metavar="DIR", help="write Fig. 3 and the link-length figure per trial"
+    )
+    parser.add_argument(
+        "--max-gap",
+        type=int,
+        default=10,
+        metavar="FRAMES",
+        help="fill gaps up to this many frames with a cubic spline (default: 10; 0: no filling)",
+    )
+    parser.add_argument(
+        "--thickness",
+        type=float,
+        nargs=3,
+        metavar=("DIP", "PIP", "MCP"),
+        default=(12.0, 16.0, 22.0),
+        help="upper bounds of |d_1..3| in mm (default: 12 16 22)",
+    )
+    parser.add_argument(
+        "--finger-length",
+        type=float,
+        default=120.0,
+        metavar="MM",
+        help="upper bound of every |L_i| in mm (default: 120)",
+    )
+    parser.add_argument(
+        "--min-flexion-range",
+        type=float,
+        default=15.0,
+        metavar="DEG",
+        help="a joint flexing less than this is reported as not identifiable (default: 15)",
+    )
+    parser.add_argument(
+        "--convert-units",
+        action="store_true",
+        help="accept files declared in m or cm and convert them to mm",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from estimate.link_models import LinkModel, McpReference
+    from estimate.optimize import Bounds, SolverOptions
+    from estimate.table import trial_table
+    from estimate.trial import EstimateOptions, estimate_trial, prepare_finger
+    from jcor.errors import JcorError
+    from recon.formats import read_trajectory
+    from recon.gapfill import fill_gaps_spline
+
+    options = EstimateOptions(
+        hand=args.hand,
+        solver=SolverOptions(
+            model=LinkModel(args.model),
+            mcp_reference=McpReference(args.mcp_reference),
+            bounds=Bounds(thickness_mm=tuple(args.thickness), finger_length_mm=args.finger_length),
+        ),
+        min_flexion_range_deg=args.min_flexion_range,
+    )
+    names = options.finger_markers + options.hand_markers
+    results, failed, trials = [], [], []
+    for path in args.trials:
+        try:
+            traj = read_trajectory(path, markers=names, convert_units=args.convert_units)
+            if args.max_gap > 0:
+                gaps = fill_gaps_spline(traj, max_gap_frames=args.max_gap)
+                traj = gaps.trajectory
+                if gaps.filled:
+                    log.info(
+                        "%s: filled %d gaps (%d samples) with a cubic spline",
+                        path,
+                        len(gaps.filled),
+                        sum(g.length for g in gaps.filled),
+                    )
+                for gap in gaps.unfilled:
+                    log.warning(
+                        "%s: %s frames %d-%d left empty (gap of %d > --max-gap %d)",
+                        path,
+                        gap.marker,
+                        gap.start + traj.first_frame,
+                        gap.stop - 1 + traj.first_frame,
+                        gap.length,
+                        args.max_gap,
+                    )
+            result = estimate_trial(traj, options, name=path.stem)
+        except (JcorError, ValueError, OSError) as exc:
+            log.error("%s", exc if str(path) in str(exc) else f"{path}: {exc}")
+            failed.append((path, str(exc)))
+            continue
+        results.append(result)
+        trials.append(traj)
+
+    if results:
+        print(
+            f"model: {options.solver.model}, hand: {options.hand}, "
+            f"MCP reference: {options.solver.mcp_reference}"
+        )
+        print(trial_table(results).format())
+        for r in results:
+            flex = ", ".join(f"{v:.0f}°" for v in r.flexion_range_deg)
+            conv = "converged" if r.converged else f"NOT converged ({r.message})"
+            print(
+                f"{r.name}: flexion range DIP/PIP/MCP {flex}; {conv} in {r.iterations} "
+                f"evaluations; frames used {int(r.used.sum())}/{r.used.size}"
+            )
+    written = []
+    if args.json and results:
+        from estimate.report import write_results_json
+
+        written.append(write_results_json(args.json, results))
+    if args.plot and results:
+        from estimate.plots import plot_link_lengths, plot_wrist_frame_trial
+
+        args.plot.mkdir(parents=True, exist_ok=True)
+        for r, traj in zip(results, trials, strict=True):
+            finger = prepare_finger(traj, options, r.name)
+            written.append(
+                plot_wrist_frame_trial(
+                    r, finger.markers_wrist, args.plot / f"{r.name}_wrist_frame.png"
+                )
+            )
+            written.append(
+                plot_link_lengths(r, traj.rate_hz, args.plot / f"{r.name}_link_lengths.png")
+            )
+    for path in written:
+        print(f"wrote {path}")
+    if failed:
+        print(
+            f"{len(failed)} of {len(args.trials)} trials failed and are not in the "
+            f"output: {', '.join(str(p) for p, _ in failed)}"
+        )
+        return 1
+    return 0

@@ -1,0 +1,117 @@
+"""Whether each |d_i| is pinned down by the trial: flexion range and standard errors.
+
+If a joint barely flexes, moving its centre along u_i changes the adjacent link lengths by a
+constant that |L_i| absorbs, so J is flat along |d_i| and the solver's value means nothing.
+Two figures say so:
+
+- the flexion range of the joint (max − min of the signed flexion Θ_i over the trial, from
+  the marker links; model-free);
+- the standard error of each unknown from the Gauss-Newton covariance
+  ``s² (AᵀA)⁻¹`` of eq 14's residuals, with ``s² = J / (3T − 6)``. It assumes residuals
+  independent over frames, so it is a lower bound when they are correlated in time.
+
+A joint is *unidentifiable* when its range is below ``min_range_deg`` or its standard error
+above ``max_se_mm``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimate.directions import AXIS_PROXIMAL, marker_links, signed_flexion, unit
+from estimate.link_models import LinkEvaluation, McpReference
+from jcor.shapes import check_shape
+
+JOINTS = ("DIP", "PIP", "MCP")
+
+
+def marker_flexion_deg(markers, mcp_reference: McpReference | str = McpReference.AXIS):
+    """Signed flexion of DIP, PIP and MCP from the marker links, ``(T, 4, 2)`` → ``(T, 3)`` deg."""
+    m = check_shape("markers", markers, (None, 4, 2))
+    links = unit(marker_links(m))[0]
+    if McpReference(mcp_reference) is McpReference.AXIS:
+        b3 = np.broadcast_to(AXIS_PROXIMAL, (m.shape[0], 2))
+    else:
+        b3 = unit(-m[:, 3])[0]
+    nxt = np.concatenate([links[:, 1:], b3[:, None]], axis=1)
+    return np.rad2deg(signed_flexion(links, nxt))
+
+
+@dataclass(frozen=True)
+class Identifiability:
+    """Per-joint figures (index 0..2 = DIP, PIP, MCP).
+
+    Attributes
+    ----------
+    flexion_range_deg : (3,) float
+    se_d_mm, se_L_mm : (3,) float
+        Standard errors (inf where the problem is singular).
+    identifiable : (3,) bool
+    reasons : tuple of str
+        Empty string where identifiable.
+    """
+
+    flexion_range_deg: np.ndarray
+    se_d_mm: np.ndarray
+    se_L_mm: np.ndarray
+    identifiable: np.ndarray
+    reasons: tuple[str, str, str]
+
+
+def assess(
+    flexion_deg,
+    links: LinkEvaluation,
+    L_mm,
+    *,
+    min_range_deg: float = 15.0,
+    max_se_mm: float = 2.0,
+) -> Identifiability:
+    """Judge each joint's |d_i| from the flexion range and the fit's standard errors.
+
+    Parameters
+    ----------
+    flexion_deg : (T, 3) float
+    links : LinkEvaluation
+        At the solution.
+    L_mm : (3,) float
+        Solution |L_i|.
+    """
+    flex = check_shape("flexion_deg", flexion_deg, (None, 3))
+    L = check_shape("L_mm", L_mm, (3,))
+    T = links.lengths.shape[0]
+    r = (L[None, :] - links.lengths).ravel()
+    A = np.zeros((T, 3, 6))
+    A[:, :, :3] = -links.jacobian
+    A[:, :, 3:] = np.eye(3)[None]
+    A = A.reshape(3 * T, 6)
+    s2 = float(r @ r) / max(3 * T - 6, 1)
+    N = A.T @ A
+    if np.linalg.cond(N) > 1e12:
+        se = np.full(6, np.inf)
+        # The singular direction still leaves the well-determined unknowns finite.
+        w, V = np.linalg.eigh(N)
+        good = w > w.max() * 1e-12
+        cov = (V[:, good] / w[good]) @ V[:, good].T * s2
+        null = np.abs(V[:, ~good]).max(axis=1) if (~good).any() else np.zeros(6)
+        se = np.where(null > 1e-3, np.inf, np.sqrt(np.maximum(np.diag(cov), 0)))
+    else:
+        se = np.sqrt(np.maximum(np.diag(np.linalg.inv(N)) * s2, 0))
+    rng = np.nanmax(flex, axis=0) - np.nanmin(flex, axis=0)
+    ok = np.ones(3, dtype=bool)
+    reasons = ["", "", ""]
+    for i in range(3):
+        if rng[i] < min_range_deg:
+            ok[i] = False
+            reasons[i] = (
+                f"{JOINTS[i]} flexes through only {rng[i]:.1f}° (< {min_range_deg:g}°): "
+                f"|d_{i + 1}| is not identifiable from this trial"
+            )
+        elif not se[i] <= max_se_mm:
+            ok[i] = False
+            reasons[i] = (
+                f"{JOINTS[i]}: standard error of |d_{i + 1}| is {se[i]:.2f} mm "
+                f"(> {max_se_mm:g} mm): not identifiable from this trial"
+            )
+    return Identifiability(rng, se[:3], se[3:], ok, tuple(reasons))
