@@ -1,0 +1,182 @@
+"""Marker sets: the names, diameters and approximate rest positions the labeller fits to.
+
+A marker set is a TOML file::
+
+    [markerset]
+    name = "right-hand-7"
+    hand = "right"            # or "left"
+    units = "mm"
+
+    [[markers]]
+    name = "RWRA"
+    diameter_mm = 10.0
+    position = [0.0, 0.0, 27.0]   # mm, in a hand frame (only relative positions matter)
+    segment = "hand"              # "hand" markers are rigid; others belong to a finger
+
+    [chains]
+    finger2 = ["MCP2", "PIP2", "DIP2", "TIP2"]   # knuckle (a hand marker) to tip
+
+Built-in sets (``recon/markersets/``): ``right_hand_7`` (the default: TIP2 DIP2 PIP2 MCP2
+MCP3 RWRA RWRB), ``left_hand_7`` and ``right_hand_four_finger``.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from jcor.errors import InputFileError
+from jcor.shapes import check_shape
+
+__all__ = ["BUILTIN_SETS", "MarkerSet", "builtin_markerset", "default_markerset", "read_markerset"]
+
+HAND_SEGMENT = "hand"
+_DIR = Path(__file__).resolve().parent / "markersets"
+BUILTIN_SETS = ("right_hand_7", "left_hand_7", "right_hand_four_finger")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MarkerSet:
+    """Markers on a hand.
+
+    Attributes
+    ----------
+    name : str
+    hand : str
+        ``"right"`` or ``"left"``.
+    markers : tuple of str, length M
+    positions_mm : (M, 3) float
+        Approximate rest positions in a hand frame.
+    diameters_mm : (M,) float
+    segments : tuple of str, length M
+        ``"hand"`` for rigid hand markers, otherwise the finger's chain name.
+    chains : Mapping[str, tuple[str, ...]]
+        Finger chains, knuckle (a hand marker) first, tip last.
+    """
+
+    name: str
+    hand: str
+    markers: tuple[str, ...]
+    positions_mm: np.ndarray
+    diameters_mm: np.ndarray
+    segments: tuple[str, ...]
+    chains: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        names = tuple(self.markers)
+        m = len(names)
+        if m == 0:
+            raise ValueError(f"marker set {self.name}: has no markers")
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"marker set {self.name}: repeated marker names {', '.join(dup)}")
+        if self.hand not in ("right", "left"):
+            raise ValueError(f"marker set {self.name}: hand must be 'right' or 'left'")
+        pos = check_shape("positions_mm", self.positions_mm, (m, 3)).copy()
+        dia = check_shape("diameters_mm", self.diameters_mm, (m,)).copy()
+        if not np.isfinite(pos).all() or not (np.isfinite(dia).all() and (dia > 0).all()):
+            raise ValueError(f"marker set {self.name}: positions/diameters must be finite, > 0")
+        segs = tuple(self.segments)
+        if len(segs) != m:
+            raise ValueError(f"marker set {self.name}: need one segment per marker")
+        chains = {k: tuple(v) for k, v in dict(self.chains).items()}
+        for cname, chain in chains.items():
+            unknown = [n for n in chain if n not in names]
+            if unknown:
+                raise ValueError(
+                    f"marker set {self.name}: chain {cname} names unknown markers "
+                    f"{', '.join(unknown)}"
+                )
+        n_hand = sum(s == HAND_SEGMENT for s in segs)
+        if n_hand < 3:
+            raise ValueError(
+                f"marker set {self.name}: needs at least 3 markers with segment = 'hand' "
+                f"(rigid), has {n_hand}"
+            )
+        for a in (pos, dia):
+            a.setflags(write=False)
+        object.__setattr__(self, "markers", names)
+        object.__setattr__(self, "positions_mm", pos)
+        object.__setattr__(self, "diameters_mm", dia)
+        object.__setattr__(self, "segments", segs)
+        object.__setattr__(self, "chains", chains)
+
+    def __len__(self) -> int:
+        return len(self.markers)
+
+    def index(self, name: str) -> int:
+        return self.markers.index(name)
+
+    @property
+    def hand_indices(self) -> np.ndarray:
+        """Indices of the rigid hand markers."""
+        return np.array([i for i, s in enumerate(self.segments) if s == HAND_SEGMENT])
+
+    @property
+    def chain_indices(self) -> dict[str, list[int]]:
+        return {k: [self.index(n) for n in v] for k, v in self.chains.items()}
+
+
+def read_markerset(path: str | os.PathLike) -> MarkerSet:
+    """Read a marker-set TOML file.
+
+    Raises
+    ------
+    InputFileError
+        Naming the file and the key that is missing or wrong.
+    """
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise InputFileError(f"marker set {p}: file not found") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"marker set {p}: not valid TOML ({exc})") from exc
+    return markerset_from_dict(data, source=str(p))
+
+
+def markerset_from_dict(data: Mapping, *, source: str = "<dict>") -> MarkerSet:
+    head = data.get("markerset", {})
+    rows = data.get("markers")
+    if not rows:
+        raise InputFileError(f"marker set {source}: no [[markers]] tables")
+    names, pos, dia, segs = [], [], [], []
+    for k, row in enumerate(rows):
+        for key in ("name", "diameter_mm", "position"):
+            if key not in row:
+                raise InputFileError(f"marker set {source}: markers[{k}] has no '{key}'")
+        names.append(str(row["name"]))
+        pos.append(row["position"])
+        dia.append(row["diameter_mm"])
+        segs.append(str(row.get("segment", HAND_SEGMENT)))
+    try:
+        return MarkerSet(
+            name=str(head.get("name", Path(source).stem)),
+            hand=str(head.get("hand", "right")),
+            markers=tuple(names),
+            positions_mm=np.asarray(pos, dtype=np.float64),
+            diameters_mm=np.asarray(dia, dtype=np.float64),
+            segments=tuple(segs),
+            chains=dict(data.get("chains", {})),
+        )
+    except ValueError as exc:
+        raise InputFileError(f"marker set {source}: {exc}") from exc
+
+
+def builtin_markerset(name: str) -> MarkerSet:
+    """One of :data:`BUILTIN_SETS` by name."""
+    if name not in BUILTIN_SETS:
+        raise InputFileError(
+            f"no built-in marker set {name!r}; choose one of {', '.join(BUILTIN_SETS)}"
+        )
+    return read_markerset(_DIR / f"{name}.toml")
+
+
+def default_markerset() -> MarkerSet:
+    """The seed's 7-marker right-hand set."""
+    return builtin_markerset("right_hand_7")
