@@ -92,3 +92,46 @@ class RigidTransform:
         """Map points ``(*, 3)`` from frame a to frame b."""
         p = check_shape("points", points, ("*", 3))
         return p @ self.rotation.T + self.translation
+
+
+def fit_similarity(src, dst, *, with_scale: bool = True) -> tuple[float, RigidTransform]:
+    """Least-squares ``dst ≈ s · R @ src + t`` (Umeyama 1991).
+
+    Parameters
+    ----------
+    src, dst : (N, 3) float
+        Corresponding points; rows with NaN are ignored. N ≥ 3 (two for collinear data; the
+        rotation about the line is then arbitrary but proper).
+    with_scale : bool
+        False gives the rigid fit (Kabsch), s = 1.
+
+    Returns
+    -------
+    scale : float
+    b_from_a : RigidTransform
+        The rotation and translation; apply as ``scale * R @ x + t``.
+    """
+    a = check_shape("src", src, ("N", 3))
+    b = check_shape("dst", dst, ("N", 3))
+    ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+    a, b = a[ok], b[ok]
+    if a.shape[0] < 2:
+        raise ValueError(f"fit_similarity: needs at least 2 finite point pairs, got {a.shape[0]}")
+    ma, mb = a.mean(axis=0), b.mean(axis=0)
+    ac, bc = a - ma, b - mb
+    cov = bc.T @ ac / a.shape[0]
+    u, s, vt = np.linalg.svd(cov)
+    d = np.ones(3)
+    if np.linalg.det(u) * np.linalg.det(vt) < 0:
+        d[2] = -1.0
+    R = u @ np.diag(d) @ vt
+    var_a = float((ac**2).sum() / a.shape[0])
+    scale = float((s * d).sum() / var_a) if with_scale and var_a > 0 else 1.0
+    t = mb - scale * R @ ma
+    return scale, RigidTransform(R, t)
+
+
+def rotation_angle_deg(a: RigidTransform, b: RigidTransform) -> float:
+    """Angle of the rotation taking ``a``'s rotation to ``b``'s, degrees."""
+    cos = (np.trace(a.rotation.T @ b.rotation) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))

@@ -1,0 +1,346 @@
+"""Rig calibration from board or wand observations: the two entry points of calib.
+
+Both take detections as arrays, ``(C, F, N, 2)`` pixels with NaN where camera c does not see
+point n of the target in frame f (board corners in :attr:`Board.object_points` order, or wand
+markers in wand order), and return a :class:`CalibrationResult` holding the :class:`Rig`.
+
+Pipeline: intrinsics per camera (board: ``cv2.calibrateCamera``; wand: given) → initial
+poses from co-visible views along a spanning tree → pycolmap bundle adjustment with a robust
+loss over all poses (and optionally intrinsics), the target geometry held fixed so that it
+carries the scale → world frame → quality report.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from calib.board import Board
+from calib.bundle import BundleOptions, BundleResult, bundle_adjust
+from calib.camera import Camera, DistortionModel
+from calib.extrinsics import initial_from_board, initial_from_wand, triangulate
+from calib.intrinsics import IntrinsicsResult, calibrate_intrinsics
+from calib.quality import QualityReport, assess
+from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
+from calib.transform import RigidTransform
+from calib.wand import Wand
+from calib.world import choose_origin_frame, world_from_ref
+from jcor.errors import JcorError
+from jcor.shapes import check_shape
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CalibrationOptions:
+    """Choices of a rig calibration.
+
+    Attributes
+    ----------
+    model : DistortionModel
+        Distortion model for board intrinsics (``opencv`` 5 coefficients, or ``rational``).
+    fix_k3 : bool
+        Hold k3 = 0 in the board intrinsics.
+    bundle : BundleOptions
+        What the bundle adjustment refines; see :func:`default_options` for the defaults per
+        target.
+    origin : WorldFrame
+        ``first-camera``, ``board`` (board on the floor) or ``wand`` (static non-collinear wand).
+    origin_frame : int or None
+        Frame whose target pose defines the world; None = the frame most cameras saw.
+    up : UpAxis
+        Y or Z up for a target origin.
+    """
+
+    model: DistortionModel = DistortionModel.OPENCV
+    fix_k3: bool = False
+    bundle: BundleOptions = field(default_factory=BundleOptions)
+    origin: WorldFrame = WorldFrame.FIRST_CAMERA
+    origin_frame: int | None = None
+    up: UpAxis = UpAxis.Z
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "model", DistortionModel(self.model))
+        object.__setattr__(self, "origin", WorldFrame(self.origin))
+        object.__setattr__(self, "up", UpAxis(self.up))
+        if self.origin is WorldFrame.UNKNOWN:
+            raise ValueError("origin: choose first-camera, board or wand")
+
+
+def wand_options(*, refine_intrinsics: bool = False, **kwargs) -> CalibrationOptions:
+    """Options for a wand calibration: intrinsics fixed unless ``refine_intrinsics``, in which
+    case focal length and distortion (k1, k2, p1, p2 where the model allows) are refined."""
+    bundle = BundleOptions(
+        refine_focal=refine_intrinsics,
+        refine_principal_point=False,
+        refine_distortion=refine_intrinsics,
+        loss=kwargs.pop("loss", "huber"),
+        loss_scale_px=kwargs.pop("loss_scale_px", 1.5),
+    )
+    return CalibrationOptions(bundle=bundle, **kwargs)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CalibrationResult:
+    """A calibrated rig with its figures.
+
+    Attributes
+    ----------
+    rig : Rig
+        Cameras in the world frame, mm, with quality figures in its metadata.
+    report : QualityReport
+    world_from_target : (F, 4, 4) float
+        Target pose per frame (NaN where not located).
+    residuals_px : (C, F, N, 2) float
+        Observed − reprojected pixels after refinement (NaN where unobserved).
+    intrinsics : tuple (C) of IntrinsicsResult or None
+        Single-camera board calibrations (None for given intrinsics).
+    wand_length_errors_mm : (K,) float or None
+        Every triangulated inter-marker distance minus its true value (wand).
+    converged : bool
+    iterations : int
+    initial_cost, final_cost : float
+    message : str
+    """
+
+    rig: Rig
+    report: QualityReport
+    world_from_target: np.ndarray
+    residuals_px: np.ndarray
+    intrinsics: tuple[IntrinsicsResult | None, ...]
+    wand_length_errors_mm: np.ndarray | None
+    converged: bool
+    iterations: int
+    initial_cost: float
+    final_cost: float
+    message: str
+
+
+def _as_cameras(intrinsics, names: Sequence[str] | None = None) -> list[Camera]:
+    cams = list(intrinsics.cameras if isinstance(intrinsics, Rig) else intrinsics)
+    if names is not None:
+        by_name = {c.name: c for c in cams}
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise JcorError(
+                f"intrinsics: no camera named {', '.join(missing)} (have {', '.join(by_name)})"
+            )
+        cams = [by_name[n] for n in names]
+    return cams
+
+
+def _finish(
+    *,
+    names: Sequence[str],
+    ba: BundleResult,
+    observations: np.ndarray,
+    target_points: np.ndarray,
+    options: CalibrationOptions,
+    method: str,
+    intrinsics: tuple[IntrinsicsResult | None, ...],
+    wand: Wand | None,
+) -> CalibrationResult:
+    counts = np.isfinite(observations).all(axis=-1).sum(axis=(0, 2))
+    origin = options.origin
+    up = options.up if origin is not WorldFrame.FIRST_CAMERA else UpAxis.NONE
+    if origin is WorldFrame.FIRST_CAMERA:
+        W = RigidTransform.identity()
+    else:
+        if origin is WorldFrame.WAND and (wand is None or wand.collinear):
+            raise JcorError(
+                "origin wand: a collinear wand cannot fix the world's orientation; use "
+                "--origin first-camera, or a board or an L-frame"
+            )
+        if origin is WorldFrame.BOARD and wand is not None:
+            raise JcorError("origin board: this is a wand calibration; use --origin wand")
+        f0 = choose_origin_frame(counts, ba.ref_from_target, options.origin_frame)
+        centres = np.array([c.center_world for c in ba.cameras])
+        W = world_from_ref(origin, up, ba.ref_from_target[f0], centres)
+        log.info("world frame: %s in frame %d, %s up", origin.value, f0, up.value)
+    ref_from_world = W.inverse()
+    cams = tuple(replace(c, cam_from_world=c.cam_from_world @ ref_from_world) for c in ba.cameras)
+    world_from_target = np.full_like(ba.ref_from_target, np.nan)
+    for f, T in enumerate(ba.ref_from_target):
+        if np.all(np.isfinite(T)):
+            world_from_target[f] = W.matrix @ T
+
+    wand_errors = None
+    if wand is not None:
+        errs = []
+        iu = np.triu_indices(wand.n_markers, 1)
+        true = wand.distances_mm[iu]
+        full = np.isfinite(observations).all(axis=(-1, -2))
+        for f in np.flatnonzero(full.sum(axis=0) >= 2):
+            X = triangulate(cams, observations[:, f])
+            d = np.linalg.norm(X[:, None] - X[None], axis=-1)[iu]
+            errs.append(d - true)
+        wand_errors = np.concatenate(errs) if errs else np.array([])
+    report = assess(
+        names,
+        [c.size for c in cams],
+        observations,
+        ba.residuals_px,
+        intrinsics_rms_px=[None if r is None else r.rms_px for r in intrinsics],
+        wand_errors_mm=wand_errors,
+    )
+    meta = RigMetadata(
+        units="mm",
+        world_frame=origin,
+        up_axis=up,
+        method=method,
+        rms_px=report.rms_px,
+        camera_rms_px={c.name: c.rms_px for c in report.cameras},
+        camera_views={c.name: c.n_views for c in report.cameras},
+        wand_length_error_mean_mm=report.wand_length_error_mean_mm,
+        wand_length_error_sd_mm=report.wand_length_error_sd_mm,
+    )
+    if not ba.converged:
+        log.warning("bundle adjustment did not report convergence: %s", ba.message)
+    return CalibrationResult(
+        rig=Rig(cameras=cams, metadata=meta),
+        report=report,
+        world_from_target=world_from_target,
+        residuals_px=ba.residuals_px,
+        intrinsics=intrinsics,
+        wand_length_errors_mm=wand_errors,
+        converged=ba.converged,
+        iterations=ba.iterations,
+        initial_cost=ba.initial_cost,
+        final_cost=ba.final_cost,
+        message=ba.message,
+    )
+
+
+def calibrate_board(
+    board: Board,
+    observations,
+    image_sizes: Sequence[tuple[int, int]],
+    names: Sequence[str],
+    *,
+    intrinsics: Rig | Sequence[Camera] | None = None,
+    options: CalibrationOptions | None = None,
+) -> CalibrationResult:
+    """Calibrate a rig from board detections.
+
+    Parameters
+    ----------
+    board : Board
+    observations : (C, F, N, 2) float
+        Corner pixels per camera and frame (:meth:`Board.detect` output), NaN where unseen.
+    image_sizes : sequence (C) of (int, int)
+        (width, height) per camera, px.
+    names : sequence (C) of str
+    intrinsics : Rig or sequence of Camera, optional
+        Known intrinsics (matched by name); otherwise each camera is calibrated from its views.
+    options : CalibrationOptions
+
+    Raises
+    ------
+    JcorError
+        A camera that never sees the board, too few views, cameras that never overlap.
+    """
+    opts = options or CalibrationOptions()
+    names = list(names)
+    obs = check_shape("observations", observations, (len(names), None, board.n_corners, 2))
+    if len(image_sizes) != len(names):
+        raise ValueError(f"image_sizes: expected {len(names)} sizes, got {len(image_sizes)}")
+    pts = board.object_points
+    seen = np.isfinite(obs).all(axis=-1)
+    for c, name in enumerate(names):
+        if not seen[c].any():
+            raise JcorError(f"camera {name} never sees the board")
+    if intrinsics is None:
+        results = tuple(
+            calibrate_intrinsics(
+                name, pts, obs[c], image_sizes[c], model=opts.model, fix_k3=opts.fix_k3
+            )
+            for c, name in enumerate(names)
+        )
+        cams = [r.camera for r in results]
+        known = [list(r.cam_from_board) for r in results]
+    else:
+        results = (None,) * len(names)
+        cams = _as_cameras(intrinsics, names)
+        known = None
+    cam_from_ref, ref_from_board = initial_from_board(cams, pts, obs, known)
+    posed = [replace(c, cam_from_world=T) for c, T in zip(cams, cam_from_ref, strict=True)]
+    ba = bundle_adjust(posed, pts, obs, ref_from_board, opts.bundle)
+    log.info("board bundle adjustment: RMS %.3f px, %d iterations", ba.rms_px, ba.iterations)
+    return _finish(
+        names=names,
+        ba=ba,
+        observations=obs,
+        target_points=pts,
+        options=opts,
+        method=f"board {board.spec}",
+        intrinsics=results,
+        wand=None,
+    )
+
+
+def calibrate_wand(
+    wand: Wand,
+    observations,
+    intrinsics: Rig | Sequence[Camera],
+    *,
+    options: CalibrationOptions | None = None,
+) -> CalibrationResult:
+    """Calibrate a rig from labelled wand markers.
+
+    Parameters
+    ----------
+    wand : Wand
+    observations : (C, F, M, 2) float
+        Marker pixels in wand order (:func:`calib.wand.label_wand_points`), NaN where the
+        wand was not identified.
+    intrinsics : Rig or sequence (C) of Camera
+        Per camera, in the same order as ``observations`` (poses are ignored).
+    options : CalibrationOptions
+        Defaults to :func:`wand_options` (intrinsics fixed).
+
+    Raises
+    ------
+    JcorError
+        A camera that never sees the wand, cameras that never overlap.
+    """
+    opts = options or wand_options()
+    cams = _as_cameras(intrinsics)
+    names = [c.name for c in cams]
+    obs = check_shape("observations", observations, (len(cams), None, wand.n_markers, 2))
+    full = np.isfinite(obs).all(axis=(-1, -2))
+    for c, name in enumerate(names):
+        if not full[c].any():
+            raise JcorError(f"camera {name} never sees the wand (no frame with all markers)")
+    multi = full.sum(axis=0) >= 2
+    if multi.sum() < 10:
+        raise JcorError(
+            f"only {int(multi.sum())} frames show the wand in two or more cameras; wave it "
+            "through the shared volume for longer (≥ 10 needed, hundreds are better)"
+        )
+    obs = np.where(full[..., None, None], obs, np.nan)
+    cam_from_ref, ref_from_wand = initial_from_wand(cams, wand.points, obs)
+    posed = [replace(c, cam_from_world=T) for c, T in zip(cams, cam_from_ref, strict=True)]
+    ba = bundle_adjust(posed, wand.points, obs, ref_from_wand, opts.bundle)
+    log.info("wand bundle adjustment: RMS %.3f px, %d iterations", ba.rms_px, ba.iterations)
+    return _finish(
+        names=names,
+        ba=ba,
+        observations=obs,
+        target_points=wand.points,
+        options=opts,
+        method=f"wand {wand.name}",
+        intrinsics=(None,) * len(cams),
+        wand=wand,
+    )
+
+
+__all__ = [
+    "CalibrationOptions",
+    "CalibrationResult",
+    "calibrate_board",
+    "calibrate_wand",
+    "wand_options",
+]

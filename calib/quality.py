@@ -1,0 +1,237 @@
+"""The calibration quality report: reprojection RMS and views per camera, wand-length error,
+coverage of each image, and warnings for cameras whose views are too few or too clustered.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from jcor.fileio import write_bytes_atomic, write_text_atomic
+from jcor.shapes import check_shape
+
+log = logging.getLogger(__name__)
+
+COVERAGE_GRID = 6  # cells per image side for the coverage figure
+MIN_GOOD_VIEWS = 8
+MIN_COVERAGE = 0.35
+
+
+@dataclass(frozen=True, kw_only=True)
+class CameraQuality:
+    """Quality figures of one camera.
+
+    Attributes
+    ----------
+    name : str
+    rms_px : float
+        Reprojection RMS after the joint refinement, px.
+    n_views : int
+        Frames in which the camera saw the target.
+    n_points : int
+        Observations (corners or markers).
+    coverage : float
+        Fraction of a 6×6 grid over the image holding at least one detection.
+    intrinsics_rms_px : float or None
+        RMS of the single-camera intrinsic calibration (boards), px.
+    warnings : tuple of str
+    """
+
+    name: str
+    rms_px: float
+    n_views: int
+    n_points: int
+    coverage: float
+    intrinsics_rms_px: float | None = None
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, kw_only=True)
+class QualityReport:
+    """Quality of a rig calibration.
+
+    Attributes
+    ----------
+    cameras : tuple of CameraQuality
+    rms_px : float
+        Overall reprojection RMS, px.
+    wand_length_error_mean_mm, wand_length_error_sd_mm : float or None
+        Triangulated minus true inter-marker distances, mm (wand calibrations).
+    n_frames : int
+        Frames that entered the refinement.
+    """
+
+    cameras: tuple[CameraQuality, ...]
+    rms_px: float
+    n_frames: int
+    wand_length_error_mean_mm: float | None = None
+    wand_length_error_sd_mm: float | None = None
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        return tuple(w for c in self.cameras for w in c.warnings)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def to_text(self) -> str:
+        lines = [f"reprojection RMS {self.rms_px:.3f} px over {self.n_frames} frames"]
+        if self.wand_length_error_mean_mm is not None:
+            lines.append(
+                f"wand length error {self.wand_length_error_mean_mm:+.3f} ± "
+                f"{self.wand_length_error_sd_mm:.3f} mm (mean ± sd)"
+            )
+        lines.append(f"{'camera':<16}{'RMS px':>8}{'views':>7}{'points':>8}{'coverage':>10}")
+        for c in self.cameras:
+            lines.append(
+                f"{c.name:<16}{c.rms_px:>8.3f}{c.n_views:>7d}{c.n_points:>8d}{c.coverage:>9.0%}"
+            )
+        lines.extend(f"warning: {w}" for w in self.warnings)
+        return "\n".join(lines)
+
+
+def coverage_grid(
+    pixels: np.ndarray, size: tuple[int, int], cells: int = COVERAGE_GRID
+) -> np.ndarray:
+    """Detections per grid cell, ``(cells, cells)`` int (rows = image y)."""
+    p = pixels.reshape(-1, 2)
+    p = p[np.isfinite(p).all(axis=1)]
+    w, h = size
+    gx = np.clip((p[:, 0] / w * cells).astype(int), 0, cells - 1)
+    gy = np.clip((p[:, 1] / h * cells).astype(int), 0, cells - 1)
+    grid = np.zeros((cells, cells), int)
+    np.add.at(grid, (gy, gx), 1)
+    return grid
+
+
+def _empty_regions(grid: np.ndarray) -> str:
+    n = grid.shape[0]
+    third = max(1, n // 3)
+    names = []
+    for r, rname in ((slice(0, third), "top"), (slice(n - third, n), "bottom")):
+        for c, cname in ((slice(0, third), "left"), (slice(n - third, n), "right")):
+            if grid[r, c].sum() == 0:
+                names.append(f"{rname}-{cname}")
+    return ", ".join(names)
+
+
+def assess(
+    names: Sequence[str],
+    sizes: Sequence[tuple[int, int]],
+    observations,
+    residuals_px,
+    *,
+    intrinsics_rms_px: Sequence[float | None] | None = None,
+    wand_errors_mm: np.ndarray | None = None,
+) -> QualityReport:
+    """Build the report from ``(C, F, N, 2)`` observations and residuals (NaN = unseen)."""
+    obs = check_shape("observations", observations, (len(names), None, None, 2))
+    res = check_shape("residuals_px", residuals_px, obs.shape)
+    cams = []
+    for c, name in enumerate(names):
+        seen = np.isfinite(obs[c]).all(axis=-1)
+        e2 = np.sum(res[c] ** 2, axis=-1)
+        e2 = e2[np.isfinite(e2)]
+        rms = float(np.sqrt(e2.mean())) if e2.size else float("nan")
+        n_views = int(seen.any(axis=-1).sum())
+        grid = coverage_grid(obs[c], sizes[c])
+        coverage = float((grid > 0).mean())
+        warns = []
+        if n_views < MIN_GOOD_VIEWS:
+            warns.append(
+                f"camera {name}: only {n_views} views of the target; record at least "
+                f"{MIN_GOOD_VIEWS} spread over the image"
+            )
+        if coverage < MIN_COVERAGE:
+            empty = _empty_regions(grid)
+            warns.append(
+                f"camera {name}: detections cover only {coverage:.0%} of the image; move the "
+                f"target towards the empty regions" + (f" ({empty})" if empty else "")
+            )
+        irms = None if intrinsics_rms_px is None else intrinsics_rms_px[c]
+        cams.append(
+            CameraQuality(
+                name=name,
+                rms_px=rms,
+                n_views=n_views,
+                n_points=int(seen.sum()),
+                coverage=coverage,
+                intrinsics_rms_px=None if irms is None else float(irms),
+                warnings=tuple(warns),
+            )
+        )
+    e2 = np.sum(res**2, axis=-1)
+    e2 = e2[np.isfinite(e2)]
+    mean = sd = None
+    if wand_errors_mm is not None:
+        w = np.asarray(wand_errors_mm, dtype=np.float64).ravel()
+        w = w[np.isfinite(w)]
+        if w.size:
+            mean, sd = float(w.mean()), float(w.std(ddof=1)) if w.size > 1 else 0.0
+    frames = int(np.isfinite(res).all(axis=-1).any(axis=(0, 2)).sum())
+    report = QualityReport(
+        cameras=tuple(cams),
+        rms_px=float(np.sqrt(e2.mean())) if e2.size else float("nan"),
+        n_frames=frames,
+        wand_length_error_mean_mm=mean,
+        wand_length_error_sd_mm=sd,
+    )
+    for w in report.warnings:
+        log.warning("%s", w)
+    return report
+
+
+def coverage_image(pixels: np.ndarray, size: tuple[int, int], title: str) -> np.ndarray:
+    """A BGR picture of where in the image the detections fell, ``(H', W', 3)`` uint8."""
+    import cv2
+
+    w, h = size
+    scale = min(1.0, 800.0 / max(w, h))
+    W, H = max(1, round(w * scale)), max(1, round(h * scale))
+    img = np.full((H, W, 3), 24, np.uint8)
+    grid = coverage_grid(pixels, size)
+    n = grid.shape[0]
+    for r in range(n):
+        for c in range(n):
+            x0, x1 = round(c * W / n), round((c + 1) * W / n) - 1
+            y0, y1 = round(r * H / n), round((r + 1) * H / n) - 1
+            shade = (40, 90, 40) if grid[r, c] else (30, 30, 90)
+            cv2.rectangle(img, (x0, y0), (x1, y1), shade, -1)
+            cv2.rectangle(img, (x0, y0), (x1, y1), (70, 70, 70), 1)
+    p = pixels.reshape(-1, 2)
+    p = p[np.isfinite(p).all(axis=1)] * scale
+    for x, y in p:
+        cv2.circle(img, (round(x), round(y)), 2, (0, 230, 255), -1)
+    cv2.putText(img, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1)
+    return img
+
+
+def write_report(
+    directory: str | os.PathLike,
+    report: QualityReport,
+    observations,
+    sizes: Sequence[tuple[int, int]],
+) -> list[Path]:
+    """Write ``report.txt``, ``report.json`` and ``coverage_<camera>.png`` into ``directory``."""
+    import cv2
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    obs = np.asarray(observations, dtype=np.float64)
+    out = [
+        write_text_atomic(d / "report.txt", report.to_text() + "\n"),
+        write_text_atomic(d / "report.json", json.dumps(report.to_dict(), indent=2) + "\n"),
+    ]
+    for c, cam in enumerate(report.cameras):
+        title = f"{cam.name}: {cam.n_views} views, {cam.coverage:.0%} covered"
+        ok, png = cv2.imencode(".png", coverage_image(obs[c], sizes[c], title))
+        if not ok:
+            raise RuntimeError(f"could not encode the coverage image of camera {cam.name}")
+        out.append(write_bytes_atomic(d / f"coverage_{cam.name}.png", png.tobytes()))
+    return out
