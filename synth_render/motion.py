@@ -90,7 +90,7 @@ class FlexionMotion:
 
     @property
     def n_frames(self) -> int:
-        return int(round(self.cycles * self.cycle_s * self.rate_hz))
+        return round(self.cycles * self.cycle_s * self.rate_hz)
 
     def times_s(self) -> np.ndarray:
         """(T,) frame times, s."""

@@ -85,7 +85,8 @@ class RenderOptions:
             1 <= self.sphere_subdivisions <= 6
         ):
             raise ValueError(
-                f"sphere_subdivisions: must be a whole number in 1..6, got {self.sphere_subdivisions}"
+                "sphere_subdivisions: must be a whole number in 1..6, got "
+                f"{self.sphere_subdivisions}"
             )
         for key in ("marker_level", "skin_level", "background_level"):
             v = float(getattr(self, key))
@@ -150,7 +151,7 @@ def capsule_mesh(length_mm: float, radius_mm: float) -> tuple[np.ndarray, np.nda
     import trimesh
 
     m = trimesh.creation.capsule(height=length_mm, radius=radius_mm, count=[24, 24])
-    v = np.asarray(m.vertices) + [0.0, 0.0, length_mm / 2]
+    v = np.asarray(m.vertices) + np.array([0.0, 0.0, length_mm / 2])
     return v, np.asarray(m.faces)
 
 

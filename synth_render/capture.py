@@ -1,0 +1,250 @@
+"""Render a whole synthetic capture to disk: frames per camera, plus the truth.
+
+Output folder (``DESIGN.md``'s capture layout, one folder per capture)::
+
+    OUT/rig.toml              the true rig (calib.rigfile), world frame = the static board
+    OUT/wand.toml             the wand (calib.wand's format)
+    OUT/trial/cam0/000000.png the hand trial, 8-bit PNG, one folder per camera
+    OUT/board/cam0/...        ChArUco board moved through the volume
+    OUT/wand/cam0/...         the wand waved through the volume
+    OUT/static/cam0/...       the board lying face up at the world origin
+    OUT/truth/markers.c3d     true marker tracks of the trial (recon.formats.write_trajectory)
+    OUT/truth/truth.json      joint centres, |d_i|, |L_i|, angles, poses, seed, every parameter
+
+The same scene and seed give the same bytes. Randomness comes from one generator (the scene's
+seed unless another is passed in), split into independent streams per purpose.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from jcor.fileio import write_bytes_atomic, write_text_atomic
+from synth_render.scene import Scene, scene_to_dict
+
+log = logging.getLogger(__name__)
+
+TRUTH_VERSION = 1
+STREAMS = ("flexion", "rigid", "board", "wand", "sensor")
+
+
+@dataclass(frozen=True)
+class CaptureOutput:
+    """Paths written by :func:`render_capture` (None for a capture that was not rendered)."""
+
+    root: Path
+    rig: Path
+    truth: Path
+    markers_c3d: Path | None
+    trial: Path | None
+    board: Path | None
+    wand: Path | None
+    wand_file: Path | None
+    static: Path | None
+    preview: Path | None = None
+
+
+def _streams(rng: np.random.Generator) -> dict[str, np.random.Generator]:
+    return dict(zip(STREAMS, rng.spawn(len(STREAMS)), strict=True))
+
+
+def write_png(path: Path, image: np.ndarray) -> None:
+    import cv2
+
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:
+        raise OSError(f"could not encode {path} as PNG")
+    write_bytes_atomic(path, buf.tobytes())
+
+
+def render_frames(
+    rig, bodies, scene: Scene, folder: Path, rng: np.random.Generator, *, progress: bool = False
+) -> int:
+    """Render every frame of ``bodies`` through ``rig`` into ``folder/<camera>/NNNNNN.png``."""
+    from synth_render.render import RigRenderer
+    from synth_render.sensor import expose
+
+    with RigRenderer(rig, bodies, scene.render) as renderer:
+        frames = range(renderer.n_frames)
+        if progress:
+            from tqdm import tqdm
+
+            frames = tqdm(frames, desc=folder.name, unit="frame")
+        for t in frames:
+            for cam, img in zip(rig.cameras, renderer.render_frame(t), strict=True):
+                write_png(folder / cam.name / f"{t:06d}.png", expose(img, scene.sensor, rng))
+        return renderer.n_frames
+
+
+def _lists(a) -> list:
+    return np.round(np.asarray(a, dtype=float), 9).tolist()
+
+
+def render_capture(
+    scene: Scene,
+    out_dir: str | os.PathLike,
+    rng: np.random.Generator | None = None,
+    *,
+    progress: bool = False,
+    preview: bool = False,
+) -> CaptureOutput:
+    """Render ``scene`` into ``out_dir`` (see the module docstring for the layout).
+
+    Parameters
+    ----------
+    scene : Scene
+    out_dir : path-like
+        Created if missing; existing files of the same names are replaced.
+    rng : numpy.random.Generator, optional
+        Defaults to ``numpy.random.default_rng(scene.seed)``.
+    progress : bool
+        Progress bars on the frame loops.
+    preview : bool
+        Also write ``preview.png``, a contact sheet of the cameras' first trial frame.
+    """
+    from calib.rigfile import write_rig
+    from synth_render.rig_generator import make_rig
+    from synth_render.targets import WORLD_FROM_BOARD_FACE_UP
+    from synth_render.trial import simulate_trial, trial_bodies
+
+    root = Path(out_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    streams = _streams(rng if rng is not None else np.random.default_rng(scene.seed))
+    rig = make_rig(scene.rig)
+    rig_path = write_rig(root / "rig.toml", rig)
+    opts = scene.render
+    centre = np.array(scene.rig.look_at_mm)
+    body = scene.hand.body()
+    truth: dict[str, object] = {
+        "jcor_truth_version": TRUTH_VERSION,
+        "seed": scene.seed,
+        "rng_from_seed": rng is None,
+        "units": "mm",
+        "world_frame": "z up; origin and axes of the static board (world_from_board = "
+        "diag(1, -1, -1))",
+        "scene": scene_to_dict(scene),
+        "cameras": list(rig.names),
+        "rig_file": "rig.toml",
+    }
+    paths: dict[str, Path | None] = dict.fromkeys(
+        ("markers_c3d", "trial", "board", "wand", "wand_file", "static", "preview")
+    )
+    # The trial is simulated even when not rendered so that the streams stay aligned.
+    tr = simulate_trial(body, scene.motion, scene.rigid, streams["flexion"], streams["rigid"])
+    if scene.captures.trial:
+        from recon.formats import write_trajectory
+        from recon.trajectory import Trajectory
+
+        bodies = trial_bodies(
+            body,
+            tr,
+            skin=scene.hand.skin,
+            subdivisions=opts.sphere_subdivisions,
+            marker_level=opts.marker_level,
+            skin_level=opts.skin_level,
+        )
+        n = render_frames(rig, bodies, scene, root / "trial", streams["sensor"], progress=progress)
+        paths["trial"] = root / "trial"
+        traj = Trajectory(markers=tr.marker_names, positions=tr.markers_world, rate_hz=tr.rate_hz)
+        paths["markers_c3d"] = write_trajectory(root / "truth" / "markers.c3d", traj)
+        geom = body.model.finger
+        truth["trial"] = {
+            "folder": "trial",
+            "n_frames": n,
+            "rate_hz": tr.rate_hz,
+            "hand": body.model.side.value,
+            "digits": list(body.digits),
+            "markers": list(tr.marker_names),
+            "marker_diameter_mm": {m: 2 * body.marker_radius_mm(m) for m in tr.marker_names},
+            "markers_c3d": "truth/markers.c3d",
+            "d_mm": list(geom.d_mm),
+            "L_mm": list(geom.L_mm),
+            "digit_geometry": {
+                str(d): {
+                    "d_mm": list(body.digit_geometry(d)[0].d_mm),
+                    "L_mm": list(body.digit_geometry(d)[0].L_mm),
+                    "mcp_xy_mm": list(body.digit_geometry(d)[0].mcp_xy_mm),
+                    "plane_z_mm": body.model._z_sign * body.digit_geometry(d)[1],
+                }
+                for d in body.digits
+            },
+            "angles_deg": {"columns": ["DIP", "PIP", "MCP"], "values": _lists(tr.angles_deg)},
+            "flexion_range_deg": _lists(np.ptp(tr.angles_deg, axis=0)),
+            "centres": {"rows": ["TIP", "DIP", "PIP", "MCP"]},
+            "centres_wrist_mm": {str(d): _lists(c) for d, c in tr.centres_wrist.items()},
+            "centres_world_mm": {str(d): _lists(c) for d, c in tr.centres_world.items()},
+            "world_from_wrist": {
+                "rotation": _lists(tr.world_from_wrist_R),
+                "translation_mm": _lists(tr.world_from_wrist_t),
+            },
+            "skin": scene.hand.skin,
+        }
+    board_spec = scene.board
+    static_pose = np.eye(4)
+    static_pose[:3, :3] = WORLD_FROM_BOARD_FACE_UP
+    board_poses = board_spec.random_poses(scene.captures.board_frames, centre, streams["board"])
+    wand_poses = scene.wand.poses(max(scene.captures.wand_frames, 2), centre, streams["wand"])
+    wand_poses = wand_poses[: scene.captures.wand_frames]
+    board_info = {"spec": board_spec.board.spec, "border_mm": board_spec.border_mm}
+    if scene.captures.board_frames:
+        render_frames(
+            rig,
+            [board_spec.body(board_poses)],
+            scene,
+            root / "board",
+            streams["sensor"],
+            progress=progress,
+        )
+        paths["board"] = root / "board"
+        truth["board"] = {
+            "folder": "board",
+            "n_frames": len(board_poses),
+            **board_info,
+            "world_from_board": _lists(board_poses),
+        }
+    if scene.captures.wand_frames:
+        paths["wand_file"] = write_text_atomic(root / "wand.toml", scene.wand.toml())
+        bodies = scene.wand.bodies(wand_poses, opts.sphere_subdivisions, opts.marker_level)
+        render_frames(rig, bodies, scene, root / "wand", streams["sensor"], progress=progress)
+        paths["wand"] = root / "wand"
+        truth["wand"] = {
+            "folder": "wand",
+            "n_frames": len(wand_poses),
+            "wand_file": "wand.toml",
+            "markers": list(scene.wand.marker_names),
+            "world_from_wand": _lists(wand_poses),
+            "markers_world_mm": _lists(scene.wand.marker_tracks(wand_poses)),
+        }
+    if scene.captures.static_frames:
+        poses = np.tile(static_pose, (scene.captures.static_frames, 1, 1))
+        render_frames(
+            rig,
+            [board_spec.body(poses)],
+            scene,
+            root / "static",
+            streams["sensor"],
+            progress=progress,
+        )
+        paths["static"] = root / "static"
+        truth["static"] = {
+            "folder": "static",
+            "n_frames": len(poses),
+            **board_info,
+            "world_from_board": _lists(static_pose),
+        }
+    truth_path = write_text_atomic(
+        root / "truth" / "truth.json", json.dumps(truth, indent=1, sort_keys=False) + "\n"
+    )
+    if preview:
+        from synth_render.preview import write_contact_sheet
+
+        first = next((paths[k] for k in ("trial", "board", "wand", "static") if paths[k]), None)
+        if first is not None:
+            paths["preview"] = write_contact_sheet(first, rig.names, root / "preview.png")
+    return CaptureOutput(root=root, rig=rig_path, truth=truth_path, **paths)

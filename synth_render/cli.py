@@ -1,0 +1,51 @@
+"""``jcor render SCENE.toml -o DIR [--preview]``: render a synthetic capture with known truth."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "scene",
+        help="scene TOML (see docs/synth_render.md); 'default' or the name of a shipped scene "
+        "(synth_render/scenes/NAME.toml) also works",
+    )
+    parser.add_argument("-o", "--output", required=True, help="output folder (created)")
+    parser.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    parser.add_argument(
+        "--preview",
+        action="store_true",
+        help="also write DIR/preview.png, a contact sheet of the cameras",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _scene_path(arg: str):
+    from pathlib import Path
+
+    p = Path(arg)
+    if p.is_file():
+        return p
+    shipped = Path(__file__).with_name("scenes") / f"{arg}.toml"
+    if shipped.is_file():
+        return shipped
+    return p  # load_scene raises FileNotFoundError naming it
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+    import logging
+
+    from synth_render.capture import render_capture
+    from synth_render.scene import load_scene
+
+    log = logging.getLogger("jcor.render")
+    scene = load_scene(_scene_path(args.scene))
+    if args.seed is not None:
+        scene = dataclasses.replace(scene, seed=args.seed)
+    out = render_capture(scene, args.output, progress=not args.no_progress, preview=args.preview)
+    log.info("wrote %s (rig %s, truth %s)", out.root, out.rig.name, out.truth.relative_to(out.root))
+    if out.preview:
+        log.info("preview: %s", out.preview)
+    return 0

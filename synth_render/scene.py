@@ -1,0 +1,219 @@
+"""The scene file: everything a synthetic capture is made of, as TOML with defaults.
+
+Every key is optional; a missing key takes the default listed in ``docs/synth_render.md``
+(the defaults are the dataclass defaults below, written down once). An unknown section or key,
+or a bad value, raises :class:`jcor.errors.InputFileError` naming the file, the section and the
+key. Sections::
+
+    seed = 0
+    [hand]      side, digits, scale, L_mm, d_mm, mcp_xy_mm, finger_z_mm, wrist_width_mm,
+                mcp3_wrist_mm, finger_marker_diameter_mm, wrist_marker_diameter_mm, skin,
+                skin_radius_mm, palm_thickness_mm
+    [motion]    rate_hz, cycles, cycle_s, extension_deg, flexion_deg, lag,
+                hyperextension_deg, amplitude_jitter          (synth_render.motion.FlexionMotion)
+    [rigid]     base_position_mm, base_rotation_deg, translation_amplitude_mm,
+                rotation_amplitude_deg, period_s               (synth_render.motion.RigidMotion)
+    [rig]       n_cameras, width_px, height_px, focal_px, distance_mm, elevation_deg,
+                azimuth_start_deg, look_at_mm, distortion, name_prefix
+    [render]    supersample, shading, sphere_subdivisions, marker_level, skin_level,
+                background_level, light_intensity, znear_mm, zfar_mm, margin_px
+    [sensor]    exposure, blur_sigma_px, noise_sd, black_level
+    [captures]  trial, board_frames, wand_frames, static_frames
+    [board]     cols, rows, square_mm, marker_mm, dictionary, px_per_square, border_mm,
+                white_level, black_level, max_tilt_deg, volume_mm
+    [wand]      positions_mm, marker_diameter_mm, volume_mm, max_pitch_deg
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from jcor.errors import InputFileError
+from synth_render.finger import TABLE1_D_MM, TABLE1_L_MM, FingerGeometry
+from synth_render.hand import HandBody, HandModel, scaled_hand
+from synth_render.motion import FlexionMotion, RigidMotion
+from synth_render.render import RenderOptions
+from synth_render.rig_generator import RigSpec
+from synth_render.sensor import SensorOptions
+from synth_render.targets import BoardSpec, WandSpec
+
+
+@dataclass(frozen=True, kw_only=True)
+class HandSpec:
+    """The hand of a scene (see :class:`synth_render.hand.HandModel` and ``HandBody``).
+
+    ``scale`` multiplies every length (bones, offsets, palm, wrist) after the others are set.
+    ``digits`` is ``[2]`` (the seed's index finger) or ``[2, 3, 4, 5]``.
+    """
+
+    side: str = "right"
+    digits: tuple[int, ...] = (2,)
+    scale: float = 1.0
+    L_mm: tuple[float, float, float] = TABLE1_L_MM
+    d_mm: tuple[float, float, float] = TABLE1_D_MM
+    mcp_xy_mm: tuple[float, float] = (-TABLE1_D_MM[2], 75.0)
+    finger_z_mm: float = 20.0
+    wrist_width_mm: float = 55.0
+    mcp3_wrist_mm: tuple[float, float] = (72.0, 2.0)
+    finger_marker_diameter_mm: float = 6.0
+    wrist_marker_diameter_mm: float = 10.0
+    skin: bool = False
+    skin_radius_mm: tuple[float, float, float] = (7.0, 8.0, 9.0)
+    palm_thickness_mm: float = 24.0
+
+    def __post_init__(self) -> None:
+        if self.side not in ("right", "left"):
+            raise ValueError(f"side: must be 'right' or 'left', got {self.side!r}")
+        if not isinstance(self.skin, bool):
+            raise ValueError(f"skin: must be true or false, got {self.skin!r}")
+        self.body()
+
+    def body(self) -> HandBody:
+        finger = FingerGeometry(L_mm=self.L_mm, d_mm=self.d_mm, mcp_xy_mm=self.mcp_xy_mm)
+        model = HandModel(
+            finger=finger,
+            side=self.side,
+            wrist_width_mm=self.wrist_width_mm,
+            mcp3_wrist_mm=self.mcp3_wrist_mm,
+            finger_z_mm=self.finger_z_mm,
+        )
+        s = float(self.scale)
+        return HandBody(
+            model=scaled_hand(model, s),
+            digits=self.digits,
+            finger_marker_diameter_mm=self.finger_marker_diameter_mm,
+            wrist_marker_diameter_mm=self.wrist_marker_diameter_mm,
+            skin_radius_mm=tuple(s * r for r in self.skin_radius_mm),
+            palm_thickness_mm=s * self.palm_thickness_mm,
+        )
+
+
+@dataclass(frozen=True, kw_only=True)
+class CaptureSpec:
+    """Which captures to render. ``trial``: the hand; the others are frame counts (0 = skip).
+
+    The board, wand and static captures share the hand's rig and render options.
+    """
+
+    trial: bool = True
+    board_frames: int = 24
+    wand_frames: int = 120
+    static_frames: int = 1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.trial, bool):
+            raise ValueError(f"trial: must be true or false, got {self.trial!r}")
+        for key in ("board_frames", "wand_frames", "static_frames"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or int(v) != v or v < 0:
+                raise ValueError(f"{key}: must be a whole number ≥ 0, got {v!r}")
+            object.__setattr__(self, key, int(v))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scene:
+    """A whole synthetic capture. ``seed`` drives every random choice."""
+
+    seed: int = 0
+    hand: HandSpec = field(default_factory=HandSpec)
+    motion: FlexionMotion = field(default_factory=FlexionMotion)
+    rigid: RigidMotion = field(default_factory=RigidMotion)
+    rig: RigSpec = field(default_factory=RigSpec)
+    render: RenderOptions = field(default_factory=RenderOptions)
+    sensor: SensorOptions = field(default_factory=SensorOptions)
+    captures: CaptureSpec = field(default_factory=CaptureSpec)
+    board: BoardSpec = field(default_factory=BoardSpec)
+    wand: WandSpec = field(default_factory=WandSpec)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed: must be a whole number ≥ 0, got {self.seed!r}")
+
+
+SECTIONS = {
+    "hand": HandSpec,
+    "motion": FlexionMotion,
+    "rigid": RigidMotion,
+    "rig": RigSpec,
+    "render": RenderOptions,
+    "sensor": SensorOptions,
+    "captures": CaptureSpec,
+    "board": BoardSpec,
+    "wand": WandSpec,
+}
+
+
+def _tupled(value):
+    if isinstance(value, list):
+        return tuple(_tupled(v) for v in value)
+    return value
+
+
+def scene_from_dict(doc: dict, *, source: str = "<scene>") -> Scene:
+    """Build a :class:`Scene` from a parsed TOML document, naming bad keys."""
+    kwargs: dict[str, object] = {}
+    for key, value in doc.items():
+        if key == "seed":
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InputFileError(f"{source}: seed: must be a whole number ≥ 0, got {value!r}")
+            kwargs["seed"] = value
+            continue
+        if key not in SECTIONS:
+            raise InputFileError(
+                f"{source}: unknown key {key!r}; a scene has 'seed' and the sections "
+                f"{', '.join(f'[{s}]' for s in SECTIONS)}"
+            )
+        cls = SECTIONS[key]
+        if not isinstance(value, dict):
+            raise InputFileError(f"{source}: {key} must be a table [{key}]")
+        allowed = [f.name for f in dataclasses.fields(cls)]
+        for k in value:
+            if k not in allowed:
+                raise InputFileError(
+                    f"{source}: [{key}] unknown key {k!r}; known keys: {', '.join(allowed)}"
+                )
+        try:
+            kwargs[key] = cls(**{k: _tupled(v) for k, v in value.items()})
+        except (ValueError, TypeError) as exc:
+            raise InputFileError(f"{source}: [{key}] {exc}") from None
+    return Scene(**kwargs)
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """Read a scene TOML file (see the module docstring)."""
+    import tomllib
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"scene file not found: {p}")
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputFileError(f"{p}: not valid TOML ({exc})") from None
+    return scene_from_dict(doc, source=str(p))
+
+
+def _plain(value):
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if hasattr(value, "value") and isinstance(value.value, str):  # StrEnum
+        return value.value
+    return value
+
+
+def scene_to_dict(scene: Scene) -> dict:
+    """Every parameter of ``scene`` (defaults included) as plain JSON/TOML values."""
+    out: dict[str, object] = {"seed": scene.seed}
+    for key in SECTIONS:
+        section = getattr(scene, key)
+        out[key] = {f.name: _plain(getattr(section, f.name)) for f in dataclasses.fields(section)}
+    return out

@@ -1,0 +1,255 @@
+"""Calibration targets for synthetic captures: a ChArUco board, a marker wand, the static frame.
+
+Board frame: calib.board's (OpenCV's): origin at the board's outer top-left corner, x along
+its columns of squares, y along its rows, z into the board. The texture is cv2.aruco's own
+board image (``calib.board.Board.image``) with a white border. A board lying face up in the
+static frame has ``world_from_board = diag(1, −1, −1)`` with its origin at the world origin:
+the world frame of the true rig.
+
+Wand frame: the frame of the wand TOML (``calib.wand``), markers along its x axis.
+
+Shapes: ``(T, 4, 4)`` poses ``world_from_board`` / ``world_from_wand``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from jcor.shapes import check_shape
+from synth_render.render import Body, sphere_mesh
+
+#: A face-up board in the world (z up): board x = world x, board y = −world y, z = −world z.
+WORLD_FROM_BOARD_FACE_UP = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True, kw_only=True)
+class BoardSpec:
+    """A ChArUco board and how it moves through the volume.
+
+    Attributes
+    ----------
+    cols, rows : int
+        Squares along x and y.
+    square_mm, marker_mm : float
+    dictionary : str
+        cv2.aruco dictionary name.
+    px_per_square : int
+        Texture resolution.
+    border_mm : float
+        White border around the squares.
+    white_level, black_level : float
+        Grey levels of the print in [0, 1].
+    max_tilt_deg : float
+        Largest tilt of the board's normal away from vertical (towards the cameras).
+    volume_mm : (3,) float
+        Half extents of the box (about the rig's look-at point) the board's centre visits.
+    """
+
+    cols: int = 7
+    rows: int = 5
+    square_mm: float = 40.0
+    marker_mm: float = 30.0
+    dictionary: str = "DICT_5X5_100"
+    px_per_square: int = 80
+    border_mm: float = 20.0
+    white_level: float = 0.85
+    black_level: float = 0.05
+    max_tilt_deg: float = 25.0
+    volume_mm: tuple[float, float, float] = (120.0, 120.0, 80.0)
+
+    def __post_init__(self) -> None:
+        board = self.board  # validates the geometry and the dictionary
+        del board
+        if int(self.px_per_square) != self.px_per_square or self.px_per_square < 8:
+            raise ValueError(f"px_per_square: must be a whole number ≥ 8, got {self.px_per_square}")
+        if self.border_mm < 0:
+            raise ValueError(f"border_mm: must be ≥ 0, got {self.border_mm}")
+        for key in ("white_level", "black_level"):
+            if not 0 <= getattr(self, key) <= 1:
+                raise ValueError(f"{key}: must be in [0, 1], got {getattr(self, key)}")
+        if not 0 <= self.max_tilt_deg < 80:
+            raise ValueError(f"max_tilt_deg: must be in [0, 80), got {self.max_tilt_deg}")
+        v = check_shape("volume_mm", self.volume_mm, (3,))
+        if np.any(v < 0):
+            raise ValueError(f"volume_mm: must be ≥ 0, got {list(self.volume_mm)}")
+        object.__setattr__(self, "volume_mm", tuple(float(x) for x in v))
+
+    @property
+    def board(self):
+        """The :class:`calib.board.Board` (ChArUco) this spec prints."""
+        from calib.board import Board, BoardKind
+
+        try:
+            return Board(
+                kind=BoardKind.CHARUCO,
+                cols=self.cols,
+                rows=self.rows,
+                square_mm=self.square_mm,
+                marker_mm=self.marker_mm,
+                dictionary=self.dictionary,
+            )
+        except ValueError as exc:
+            raise ValueError(f"cols/rows/square_mm/marker_mm/dictionary: {exc}") from None
+
+    def body(self, poses) -> Body:
+        """The textured board as a :class:`Body` at ``poses`` ``(T, 4, 4)``."""
+        board = self.board
+        pps = int(self.px_per_square)
+        img = board.image((self.cols * pps, self.rows * pps), margin_px=0)
+        px_per_mm = pps / self.square_mm
+        border_px = round(self.border_mm * px_per_mm)
+        img = np.pad(img, border_px, constant_values=255)
+        b = border_px / px_per_mm
+        w, h = self.cols * self.square_mm, self.rows * self.square_mm
+        level = self.black_level + (self.white_level - self.black_level) * (img / 255.0)
+        tex = np.clip(np.rint(level * 255), 0, 255).astype(np.uint8)
+        verts = np.array([[-b, -b, 0], [w + b, -b, 0], [w + b, h + b, 0], [-b, h + b, 0]], float)
+        # pyrender flips textures vertically: v = 0 is the image's last row.
+        uv = np.column_stack([(verts[:, 0] + b) / (w + 2 * b), 1 - (verts[:, 1] + b) / (h + 2 * b)])
+        faces = np.array([[0, 1, 2], [0, 2, 3]])
+        return Body(
+            name="board",
+            vertices=verts,
+            faces=faces,
+            level=1.0,
+            poses=check_shape("poses", poses, (None, 4, 4)),
+            uv=uv,
+            texture=tex,
+        )
+
+    def random_poses(self, n: int, centre_mm, rng: np.random.Generator) -> np.ndarray:
+        """``n`` poses ``world_from_board`` ``(n, 4, 4)``: face up, tilted up to
+        ``max_tilt_deg`` in a random direction, turned about the vertical at random, centred
+        at a random point of the volume around ``centre_mm``."""
+        import cv2
+
+        out = np.tile(np.eye(4), (n, 1, 1))
+        mid = np.array([self.cols * self.square_mm / 2, self.rows * self.square_mm / 2, 0.0])
+        for k in range(n):
+            yaw = rng.uniform(-np.pi, np.pi)
+            tilt = np.deg2rad(self.max_tilt_deg) * np.sqrt(rng.uniform())
+            axis_az = rng.uniform(-np.pi, np.pi)
+            Rz, _ = cv2.Rodrigues(np.array([0.0, 0.0, yaw]))
+            Rt, _ = cv2.Rodrigues(tilt * np.array([np.cos(axis_az), np.sin(axis_az), 0.0]))
+            R = Rt @ Rz @ WORLD_FROM_BOARD_FACE_UP
+            c = np.asarray(centre_mm) + rng.uniform(-1, 1, 3) * np.array(self.volume_mm)
+            out[k, :3, :3] = R
+            out[k, :3, 3] = c - R @ mid
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class WandSpec:
+    """A linear three-marker wand with unequal spacing, waved through the volume.
+
+    Attributes
+    ----------
+    positions_mm : (M,) float
+        Marker positions along the wand's x axis, mm (default 0, 80, 240: the middle marker
+        at a third of the length, so the ends can be told apart).
+    marker_diameter_mm : float
+    volume_mm : (3,) float
+        Half extents of the box the wand's middle sweeps.
+    max_pitch_deg : float
+        Largest angle of the wand out of the horizontal plane.
+    """
+
+    positions_mm: tuple[float, ...] = (0.0, 80.0, 240.0)
+    marker_diameter_mm: float = 14.0
+    volume_mm: tuple[float, float, float] = (150.0, 150.0, 80.0)
+    max_pitch_deg: float = 30.0
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.positions_mm, dtype=float).ravel()
+        if not 3 <= p.size <= 5 or not np.all(np.isfinite(p)):
+            raise ValueError(f"positions_mm: expected 3 to 5 numbers, got {self.positions_mm}")
+        object.__setattr__(self, "positions_mm", tuple(float(v) for v in p))
+        if not self.marker_diameter_mm > 0:
+            raise ValueError(f"marker_diameter_mm: must be > 0, got {self.marker_diameter_mm}")
+        v = check_shape("volume_mm", self.volume_mm, (3,))
+        object.__setattr__(self, "volume_mm", tuple(float(x) for x in v))
+        if not 0 <= self.max_pitch_deg <= 90:
+            raise ValueError(f"max_pitch_deg: must be in [0, 90], got {self.max_pitch_deg}")
+        self.wand()  # calib's checks: unequal spacing, markers apart
+
+    @property
+    def marker_names(self) -> tuple[str, ...]:
+        return tuple("ABCDE"[: len(self.positions_mm)])
+
+    @property
+    def points_mm(self) -> np.ndarray:
+        """Marker centres in the wand frame, ``(M, 3)`` mm."""
+        p = np.zeros((len(self.positions_mm), 3))
+        p[:, 0] = self.positions_mm
+        return p
+
+    def wand(self):
+        """The :class:`calib.wand.Wand` of this geometry."""
+        from calib.wand import Wand
+
+        try:
+            return Wand(
+                name=self.name,
+                marker_names=self.marker_names,
+                points=self.points_mm,
+                marker_diameter_mm=self.marker_diameter_mm,
+            )
+        except ValueError as exc:
+            raise ValueError(f"positions_mm: {exc}") from None
+
+    @property
+    def name(self) -> str:
+        return "linear-" + "/".join(f"{v:g}" for v in self.positions_mm) + " mm (synthetic)"
+
+    def toml(self) -> str:
+        """The wand file in calib.wand's TOML format."""
+        lines = [
+            f'name = "{self.name}"',
+            f"marker_diameter_mm = {self.marker_diameter_mm!r}",
+            "[markers]",
+        ]
+        for n, p in zip(self.marker_names, self.points_mm, strict=True):
+            lines.append(f"{n} = [{p[0]!r}, {p[1]!r}, {p[2]!r}]")
+        return "\n".join(lines) + "\n"
+
+    def poses(self, n: int, centre_mm, rng: np.random.Generator) -> np.ndarray:
+        """A smooth wave ``world_from_wand`` ``(n, 4, 4)``: the middle follows a Lissajous path
+        through the volume while the wand turns about the vertical and pitches."""
+        s = np.linspace(0.0, 1.0, n)
+        f = rng.uniform(1.0, 2.0, size=3)
+        ph = rng.uniform(0, 2 * np.pi, size=5)
+        mid = np.asarray(centre_mm) + np.array(self.volume_mm) * np.sin(
+            2 * np.pi * f * s[:, None] + ph[:3]
+        )
+        yaw = ph[3] + 2 * np.pi * 1.25 * s
+        pitch = np.deg2rad(self.max_pitch_deg) * np.sin(2 * np.pi * 1.7 * s + ph[4])
+        x = np.column_stack(
+            [np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)]
+        )
+        z = np.array([0.0, 0.0, 1.0])
+        y = np.cross(z, x)
+        y /= np.linalg.norm(y, axis=1, keepdims=True)
+        zz = np.cross(x, y)
+        out = np.tile(np.eye(4), (n, 1, 1))
+        out[:, :3, 0], out[:, :3, 1], out[:, :3, 2] = x, y, zz
+        half = (self.positions_mm[0] + self.positions_mm[-1]) / 2
+        out[:, :3, 3] = mid - half * x
+        return out
+
+    def bodies(self, poses, subdivisions: int, level: float) -> list[Body]:
+        """One sphere :class:`Body` per marker at the wand's ``poses`` ``(T, 4, 4)``."""
+        v, f = sphere_mesh(self.marker_diameter_mm / 2, subdivisions)
+        out = []
+        for name, p in zip(self.marker_names, self.points_mm, strict=True):
+            P = np.array(poses, dtype=float).copy()
+            P[:, :3, 3] = P[:, :3, 3] + np.einsum("tij,j->ti", P[:, :3, :3], p)
+            P[:, :3, :3] = np.eye(3)
+            out.append(Body(name=f"wand_{name}", vertices=v, faces=f, level=level, poses=P))
+        return out
+
+    def marker_tracks(self, poses) -> np.ndarray:
+        """Marker centres in the world, ``(T, M, 3)`` mm."""
+        P = np.asarray(poses)
+        return np.einsum("tij,mj->tmi", P[:, :3, :3], self.points_mm) + P[:, None, :3, 3]
