@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import sys
 from pathlib import Path
 
 log = logging.getLogger(__name__)
@@ -126,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
                     )
             result = estimate_trial(traj, options, name=path.stem)
         except (JcorError, ValueError, OSError) as exc:
-            log.error("%s", exc if str(path) in str(exc) else f"{path}: {exc}")
+            message = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
+            print(f"jcor estimate: error: {message}", file=sys.stderr)
             failed.append((path, str(exc)))
             continue
         results.append(result)

@@ -23,9 +23,13 @@ AXIS_PROXIMAL = np.array([0.0, -1.0])  # −y of {w}: the metacarpal, pointing p
 
 
 def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``(v / |v|, |v|)`` for ``(*, 2)`` vectors (the norm has shape ``(*,)``)."""
+    """Return ``(v / |v|, |v|)`` for ``(*, 2)`` vectors (the norm has shape ``(*,)``).
+
+    Zero vectors give NaN directions.
+    """
     n = np.linalg.norm(v, axis=-1)
-    return v / n[..., None], n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / n[..., None], n
 
 
 def bisector_direction(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -4,8 +4,8 @@ If a joint barely flexes, moving its centre along u_i changes the adjacent link 
 constant that |L_i| absorbs, so J is flat along |d_i| and the solver's value means nothing.
 Two figures say so:
 
-- the flexion range of the joint (max − min of the signed flexion Θ_i over the trial, from
-  the marker links; model-free);
+- the flexion range of the joint (max − min over the trial of the signed flexion Θ_i between
+  the links of the estimated joint-centre chain, i.e. the bones);
 - the standard error of each unknown from the Gauss-Newton covariance
   ``s² (AᵀA)⁻¹`` of eq 14's residuals, with ``s² = J / (3T − 6)``. It assumes residuals
   independent over frames, so it is a lower bound when they are correlated in time.
@@ -27,9 +27,14 @@ from jcor.shapes import check_shape
 JOINTS = ("DIP", "PIP", "MCP")
 
 
-def marker_flexion_deg(markers, mcp_reference: McpReference | str = McpReference.AXIS):
-    """Signed flexion of DIP, PIP and MCP from the marker links, ``(T, 4, 2)`` → ``(T, 3)`` deg."""
-    m = check_shape("markers", markers, (None, 4, 2))
+def chain_flexion_deg(points, mcp_reference: McpReference | str = McpReference.AXIS):
+    """Signed flexion of DIP, PIP and MCP along a chain ``(T, 4, 2)`` → ``(T, 3)`` degrees.
+
+    ``points`` are TIP, DIP, PIP, MCP: the estimated joint centres (joint angles) or the
+    markers (the surface polygon's angles, which differ from the joints' by up to ~10°).
+    Positive is flexion.
+    """
+    m = check_shape("points", points, (None, 4, 2))
     links = unit(marker_links(m))[0]
     if McpReference(mcp_reference) is McpReference.AXIS:
         b3 = np.broadcast_to(AXIS_PROXIMAL, (m.shape[0], 2))

@@ -72,13 +72,14 @@ class LinkEvaluation:
 
 def _proximal_reference(point: np.ndarray, reference: McpReference) -> np.ndarray:
     """Unit direction of the link proximal of MCP, from ``point`` (T, 2)."""
-    if reference is McpReference.AXIS:
+    if McpReference(reference) is McpReference.AXIS:
         return np.broadcast_to(AXIS_PROXIMAL, point.shape).copy()
     return unit(-point)[0]
 
 
-def paper_directions(markers: np.ndarray, reference: McpReference) -> np.ndarray:
+def paper_directions(markers, reference: McpReference | str) -> np.ndarray:
     """u_1..u_3 of the ``paper`` model from markers ``(T, 4, 2)`` → ``(T, 3, 2)``."""
+    markers = check_shape("markers", markers, (None, 4, 2))
     links = unit(marker_links(markers))[0]
     b3 = _proximal_reference(markers[:, 3], reference)
     nxt = np.concatenate([links[:, 1:], b3[:, None]], axis=1)

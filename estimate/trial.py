@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from estimate.identifiability import Identifiability, assess, marker_flexion_deg
+from estimate.identifiability import Identifiability, assess, chain_flexion_deg
 from estimate.link_models import LinkModel, McpReference
 from estimate.optimize import SolverOptions, fit_link_model
 from estimate.wrist_frame import Hand, HandCheck, WristFrame, check_hand, wrist_frame
@@ -177,7 +177,8 @@ class TrialResult:
     L_mm : (3,) float
     identifiability : Identifiability
     flexion_deg : (T, 3) float
-        Signed flexion of DIP, PIP, MCP from the marker links (NaN at unused frames).
+        Signed joint flexion of DIP, PIP, MCP between the estimated centres' links (NaN at
+        unused frames); positive is flexion.
     centres_wrist, centres_world : (T, 4, 3) float
         C_0 (TIP) .. C_3 (MCP) in {w} and in the lab, mm, NaN at unused frames. In {w} a
         centre's z is that of its marker (the method is planar).
@@ -251,7 +252,7 @@ def estimate_trial(
         log.warning("%s: the optimiser did not converge (%s)", label, fit.message)
     T = traj.n_frames
     flex = np.full((T, 3), np.nan)
-    flex[finger.used] = marker_flexion_deg(xy, opts.solver.mcp_reference)
+    flex[finger.used] = chain_flexion_deg(fit.links.centres, opts.solver.mcp_reference)
     ident = assess(
         flex[finger.used],
         fit.links,
