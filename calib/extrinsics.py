@@ -70,14 +70,32 @@ def spanning_tree(weights: np.ndarray, names: Sequence[str], root: int = 0) -> l
                 if j not in in_tree and w[i, j] > best[0]:
                     best = (w[i, j], i, j)
         if best[1] < 0:
-            lost = [names[j] for j in range(n) if j not in in_tree]
-            raise JcorError(
-                f"camera(s) {', '.join(lost)} never see the target at the same time as camera "
-                f"{names[root]} or the cameras linked to it; record frames where they overlap"
-            )
+            raise JcorError(_disconnected_message(w, names))
         parent[best[2]] = best[1]
         in_tree.add(best[2])
     return parent
+
+
+def _disconnected_message(w: np.ndarray, names: Sequence[str]) -> str:
+    n = w.shape[0]
+    label = list(range(n))
+    changed = True
+    while changed:
+        changed = False
+        for i in range(n):
+            for j in range(n):
+                if w[i, j] > 0 and label[j] > label[i]:
+                    label[j] = label[i]
+                    changed = True
+    groups: dict[int, list[str]] = {}
+    for i in range(n):
+        groups.setdefault(label[i], []).append(names[i])
+    ordered = sorted(groups.values(), key=len)
+    lost, rest = ordered[0], [x for g in ordered[1:] for x in g]
+    return (
+        f"camera(s) {', '.join(lost)} never see the target at the same time as camera(s) "
+        f"{', '.join(rest)}; record frames where they overlap"
+    )
 
 
 def chain_tree(

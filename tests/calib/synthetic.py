@@ -104,6 +104,18 @@ def board_observations(cams, object_points, n_frames, rng, noise_px=0.1):
     return obs, poses
 
 
+def floor_board_observation(cams, object_points, offset_mm, rng, noise_px=0.1):
+    """The board lying on the floor (z = 0, printed side up) at ``offset_mm``; (C, 1, N, 2)."""
+    world_from_board = RigidTransform(np.diag([1.0, -1.0, -1.0]), np.asarray(offset_mm, float))
+    X = world_from_board.apply(object_points)
+    obs = np.full((len(cams), 1, object_points.shape[0], 2), np.nan)
+    for c, cc in enumerate(cams):
+        px = cc.project(X) + rng.normal(scale=noise_px, size=(X.shape[0], 2))
+        ok = _in_image(px)
+        obs[c, 0, ok] = px[ok]
+    return obs
+
+
 def wand_observations(cams, wand_points, n_frames, rng, noise_px=0.1):
     """The wand waved through the shared volume; (C, F, M, 2), NaN when not fully in view."""
     obs = np.full((len(cams), n_frames, wand_points.shape[0], 2), np.nan)

@@ -1,0 +1,205 @@
+"""Rig calibration against synthetic truth (four cameras, cv2.projectPoints, 0.1 px noise).
+
+The ladder: exact projections are recovered exactly; noisy ones to within 0.1°, 0.3 mm,
+0.2 % focal length and the noise floor of the reprojection RMS; the wand's scale to 0.05 %.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from calib.board import Board
+from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand, wand_options
+from calib.rig import UpAxis, WorldFrame
+from calib.transform import RigidTransform, rotation_angle_deg
+from calib.wand import Wand, builtin_wand_path, read_wand
+from jcor.errors import JcorError
+from tests.calib.synthetic import (
+    board_observations,
+    floor_board_observation,
+    pose_errors,
+    ring_cameras,
+    wand_observations,
+)
+
+NOISE_FLOOR_PX = 0.1 * np.sqrt(2)  # RMS of a 2D error with 0.1 px per axis
+
+
+@pytest.fixture(scope="module")
+def board_case():
+    rng = np.random.default_rng(3)
+    cams = ring_cameras()
+    board = Board.parse("charuco:9x7:60:45:DICT_5X5_100")
+    obs, _ = board_observations(cams, board.object_points, 150, rng, noise_px=0.1)
+    return cams, board, obs
+
+
+def test_board_calibration_recovers_truth(board_case):
+    cams, board, obs = board_case
+    res = calibrate_board(
+        board,
+        obs,
+        [c.size for c in cams],
+        [c.name for c in cams],
+        options=CalibrationOptions(fix_k3=True),
+    )
+    err = pose_errors(list(res.rig.cameras), cams, with_scale=False)
+    assert err.rotation_deg.max() < 0.1
+    assert err.position_mm.max() < 0.3
+    for est, true in zip(res.rig.cameras, cams, strict=True):
+        assert abs(est.K[0, 0] / true.K[0, 0] - 1) < 0.002
+        assert abs(est.K[1, 1] / true.K[1, 1] - 1) < 0.002
+    assert res.converged
+    assert 0.9 * NOISE_FLOOR_PX < res.report.rms_px < 1.05 * NOISE_FLOOR_PX
+    for q in res.report.cameras:
+        assert q.rms_px < 1.1 * NOISE_FLOOR_PX and q.n_views >= 20
+        assert q.intrinsics_rms_px == pytest.approx(NOISE_FLOOR_PX, rel=0.1)
+    meta = res.rig.metadata
+    assert meta.world_frame is WorldFrame.FIRST_CAMERA and meta.units == "mm"
+    assert set(meta.camera_rms_px) == {c.name for c in cams}
+    np.testing.assert_allclose(res.rig.cameras[0].cam_from_world.matrix, np.eye(4), atol=1e-12)
+    assert res.residuals_px.shape == obs.shape
+
+
+def test_board_with_default_model_and_known_intrinsics(board_case):
+    cams, board, obs = board_case
+    res = calibrate_board(board, obs[:, :60], [c.size for c in cams], [c.name for c in cams])
+    err = pose_errors(list(res.rig.cameras), cams, with_scale=False)
+    assert err.rotation_deg.max() < 0.15 and err.position_mm.max() < 1.0
+    # given intrinsics: only the poses are solved
+    known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
+    res2 = calibrate_board(
+        board, obs[:, :60], [c.size for c in cams], [c.name for c in cams], intrinsics=known[::-1]
+    )
+    assert all(r is None for r in res2.intrinsics)
+    err2 = pose_errors(list(res2.rig.cameras), cams, with_scale=False)
+    assert err2.rotation_deg.max() < 0.05 and err2.position_mm.max() < 0.3
+
+
+def test_board_on_the_floor_defines_world(board_case):
+    cams, board, obs = board_case
+    offset = np.array([-200.0, 150.0, 0.0])
+    floor = floor_board_observation(cams, board.object_points, offset, np.random.default_rng(4))
+    assert np.isfinite(floor).all(-1).all(-1).all()  # every camera sees the floor board
+    both = np.concatenate([obs[:, :60], floor], axis=1)
+    opts = CalibrationOptions(origin=WorldFrame.BOARD, up=UpAxis.Z, origin_frame=60, fix_k3=True)
+    sizes, names = [c.size for c in cams], [c.name for c in cams]
+    res = calibrate_board(board, both, sizes, names, options=opts)
+    np.testing.assert_allclose(res.world_from_target[60], np.diag([1.0, -1, -1, 1]), atol=1e-9)
+    # the world is the true one shifted to the board corner: compare without any alignment
+    for est, true in zip(res.rig.cameras, cams, strict=True):
+        assert np.linalg.norm(est.center_world - (true.center_world - offset)) < 1.0
+        assert rotation_angle_deg(est.cam_from_world, true.cam_from_world) < 0.1
+    assert res.rig.metadata.world_frame is WorldFrame.BOARD
+    assert res.rig.metadata.up_axis is UpAxis.Z
+    res_y = calibrate_board(board, both, sizes, names, options=replace(opts, up=UpAxis.Y))
+    assert all(c.center_world[1] > 500 for c in res_y.rig.cameras)  # 700 mm up, along +y
+    with pytest.raises(JcorError, match="origin frame 999"):
+        calibrate_board(board, both, sizes, names, options=replace(opts, origin_frame=999))
+
+
+def test_wand_calibration_recovers_truth_and_scale():
+    rng = np.random.default_rng(11)
+    cams = ring_cameras()
+    wand = read_wand(builtin_wand_path("linear3"))
+    obs = wand_observations(cams, wand.points, 200, rng, noise_px=0.1)
+    # intrinsics known only roughly: focal 0.5 % off, refined in the bundle adjustment
+    rough = [
+        replace(
+            c,
+            K=c.K * np.array([[1.005, 1, 1], [1, 1.005, 1], [1, 1, 1]]),
+            cam_from_world=RigidTransform.identity(),
+        )
+        for c in cams
+    ]
+    res = calibrate_wand(wand, obs, rough, options=wand_options(refine_intrinsics=True))
+    err = pose_errors(list(res.rig.cameras), cams, with_scale=True)
+    assert abs(err.scale - 1) < 0.0005
+    assert err.rotation_deg.max() < 0.1
+    assert err.position_mm.max() < 0.3
+    for est, true in zip(res.rig.cameras, cams, strict=True):
+        assert abs(est.K[0, 0] / true.K[0, 0] - 1) < 0.002
+    assert res.report.rms_px < 1.05 * NOISE_FLOOR_PX
+    assert abs(res.report.wand_length_error_mean_mm) < 0.05
+    assert 0 < res.report.wand_length_error_sd_mm < 0.5
+    assert res.rig.metadata.wand_length_error_sd_mm == res.report.wand_length_error_sd_mm
+
+
+def test_tee_wand_fixed_intrinsics_and_wand_origin():
+    rng = np.random.default_rng(12)
+    cams = ring_cameras()
+    wand = read_wand(builtin_wand_path("tee5"))
+    obs = wand_observations(cams, wand.points, 60, rng, noise_px=0.1)
+    known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
+    res = calibrate_wand(wand, obs, known, options=wand_options(origin=WorldFrame.WAND))
+    err = pose_errors(list(res.rig.cameras), cams, with_scale=True)
+    assert abs(err.scale - 1) < 0.0005 and err.rotation_deg.max() < 0.1
+    # the world frame is the wand's frame in the frame most cameras saw
+    f0 = int(np.argmax(np.isfinite(obs).all(-1).sum(axis=(0, 2))))
+    T = res.world_from_target[f0]
+    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+    np.testing.assert_allclose(T[:3, 3], 0, atol=1e-6)
+
+
+def test_collinear_wand_cannot_fix_the_world():
+    rng = np.random.default_rng(13)
+    cams = ring_cameras()
+    wand = read_wand(builtin_wand_path("linear3"))
+    obs = wand_observations(cams, wand.points, 40, rng)
+    known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
+    with pytest.raises(JcorError, match="collinear wand cannot fix"):
+        calibrate_wand(wand, obs, known, options=wand_options(origin=WorldFrame.WAND))
+
+
+def test_camera_that_never_sees_the_target_is_named(board_case):
+    cams, board, obs = board_case
+    blind = obs.copy()
+    blind[2] = np.nan
+    with pytest.raises(JcorError, match="camera cam2 never sees the board"):
+        calibrate_board(board, blind, [c.size for c in cams], [c.name for c in cams])
+    wand = Wand(
+        name="w",
+        marker_names=("A", "B", "C"),
+        points=np.array([[0.0, 0, 0], [100, 0, 0], [300, 0, 0]]),
+    )
+    wobs = wand_observations(cams, wand.points, 30, np.random.default_rng(1))
+    wobs[1] = np.nan
+    known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
+    with pytest.raises(JcorError, match="camera cam1 never sees the wand"):
+        calibrate_wand(wand, wobs, known)
+
+
+def test_too_few_views_and_no_overlap(board_case):
+    cams, board, obs = board_case
+    few = obs.copy()
+    seen = np.flatnonzero(np.isfinite(few[0]).all(-1).any(-1))
+    few[0, seen[2:]] = np.nan
+    with pytest.raises(JcorError, match=r"camera cam0: only 2 usable board views"):
+        calibrate_board(board, few, [c.size for c in cams], [c.name for c in cams])
+    # cam0 only in frames nobody else sees: no overlap with the rest
+    apart = obs.copy()
+    multi = np.isfinite(apart).all(-1).any(-1)  # (C, F)
+    shared = multi[0] & multi[1:].any(axis=0)
+    apart[0, shared] = np.nan
+    with pytest.raises(JcorError, match=r"cam0 never see the target at the same time"):
+        calibrate_board(board, apart, [c.size for c in cams], [c.name for c in cams])
+
+
+def test_collinear_board_views_are_not_usable(board_case):
+    cams, board, obs = board_case
+    line = obs.copy()
+    line[:, :, 8:] = np.nan  # only the first row of corners
+    with pytest.raises(JcorError, match="usable board views"):
+        calibrate_board(board, line, [c.size for c in cams], [c.name for c in cams])
+
+
+def test_wand_too_few_shared_frames():
+    cams = ring_cameras()
+    wand = read_wand(builtin_wand_path("linear3"))
+    obs = wand_observations(cams, wand.points, 5, np.random.default_rng(2))
+    known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
+    with pytest.raises(JcorError, match="frames show the wand in two or more cameras"):
+        calibrate_wand(wand, obs, known)
