@@ -95,3 +95,48 @@ def four_camera_rig(distance_mm=1000.0, *, size=(640, 480), f_px=900.0, distorte
 def project_all(rig, points_world) -> np.ndarray:
     """(C, N, 2) distorted pixels of ``points_world`` (N, 3) in each camera of ``rig``."""
     return np.stack([cam.project(points_world) for cam in rig.cameras])
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def posed_hand(
+    markerset,
+    *,
+    flex_deg=(0.0, 0.0, 0.0),
+    scale=1.0,
+    rotation=None,
+    translation=(0.0, 0.0, 0.0),
+    jitter_mm=0.0,
+    rng=None,
+) -> np.ndarray:
+    """Marker positions (M, 3) mm of ``markerset`` with each finger chain flexed.
+
+    The fingers bend palmar (toward −x) about the hand-frame z axis: ``flex_deg`` are the
+    angles at the chain's 1st, 2nd and 3rd joint (knuckle, PIP, DIP). Then the whole hand is
+    scaled, optionally jittered (hands differ from the template), rotated and translated.
+    """
+    P = np.array(markerset.positions_mm, dtype=float)
+    for chain in markerset.chain_indices.values():
+        for j, ang in enumerate(flex_deg[: len(chain) - 1]):
+            a = np.deg2rad(ang)
+            c, s = np.cos(a), np.sin(a)
+            Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])  # y toward -x for a > 0
+            pivot = P[chain[j]].copy()
+            rest = chain[j + 1 :]
+            P[rest] = (P[rest] - pivot) @ Rz.T + pivot
+    P *= scale
+    if jitter_mm:
+        P += rng.normal(0, jitter_mm, P.shape)
+    R = np.eye(3) if rotation is None else np.asarray(rotation)
+    return P @ R.T + np.asarray(translation, float)

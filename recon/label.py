@@ -1,0 +1,516 @@
+"""Labelling: which track is which marker of the marker set.
+
+Per frame, :func:`label_frame` fits the marker set to the frame's points:
+
+1. the rigid *hand* markers (segment ``"hand"``, e.g. MCP2, MCP3, RWRA, RWRB) by a similarity
+   transform (rotation, translation and a modest scale, default 0.8–1.25, since hands differ):
+   every ordered triple of points whose distances agree with the template's three most spread
+   hand markers is a hypothesis; the remaining hand markers are placed by the fit and take the
+   nearest points; the blob-size cue (10 mm wrist markers against 6 mm finger markers) is a
+   penalty. Only proper rotations are allowed, so a left hand never fits a right-hand set;
+2. each *finger chain* (knuckle → tip, e.g. MCP2 → PIP2 → DIP2 → TIP2) from its knuckle, by
+   the assignment of free points that best keeps the template's link lengths (the finger
+   flexes, so positions along the chain are only a weak prior).
+
+Over a trial, :func:`label_tracks` labels a key frame where all markers are seen (or uses the
+user's labelled frame), carries labels along the tracks, and labels every track that starts
+later (a marker reappearing after a gap) by fitting with the already labelled markers fixed.
+
+Shapes: ``(N, 3)`` points of one frame, ``(T, M, 3)`` labelled marker positions.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from jcor.errors import JcorError
+from recon.markerset import MarkerSet
+from recon.match import FramePoints
+from recon.track import Tracks
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "FrameLabels",
+    "LabelError",
+    "LabelOptions",
+    "Labelling",
+    "label_frame",
+    "label_tracks",
+    "similarity_fit",
+]
+
+
+class LabelError(JcorError):
+    """The marker set cannot be fitted to the data."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class LabelOptions:
+    """Attributes
+    ----------
+    scale_range : (float, float)
+        Allowed scale of the template (hand size).
+    hand_tol_mm : float
+        Largest RMS distance of the fitted hand markers.
+    link_sigma_mm : float
+        Tolerance of a finger link length (skin markers move with flexion).
+    link_tol_mm : float
+        Largest accepted error of one finger link length.
+    lateral_sigma_mm : float
+        Tolerance of a finger marker's sideways offset from its finger's flexion plane.
+    size_weight : float
+        Penalty per mm of diameter mismatch (the blob-size cue), in mm of fit error.
+    max_keyframe_attempts : int
+        Frames tried when looking for a first frame with all markers.
+    max_track_attempts : int
+        Frames tried to label one unlabelled track.
+    """
+
+    scale_range: tuple[float, float] = (0.8, 1.25)
+    hand_tol_mm: float = 15.0
+    link_sigma_mm: float = 3.0
+    link_tol_mm: float = 12.0
+    lateral_sigma_mm: float = 6.0
+    size_weight: float = 1.0
+    max_keyframe_attempts: int = 40
+    max_track_attempts: int = 8
+
+    def __post_init__(self) -> None:
+        lo, hi = self.scale_range
+        if not 0 < lo <= 1 <= hi:
+            raise ValueError(f"scale_range: need 0 < lo ≤ 1 ≤ hi, got {self.scale_range}")
+
+
+def similarity_fit(src, dst, scale_range=(0.8, 1.25)):
+    """Umeyama fit ``dst ≈ s R src + t`` for batches, proper rotations only.
+
+    Parameters
+    ----------
+    src, dst : (B, n, 3) float
+        n ≥ 3 corresponding points per batch.
+
+    Returns
+    -------
+    s : (B,) float
+        Clipped to ``scale_range``.
+    R : (B, 3, 3) float
+    t : (B, 3) float
+    rms : (B,) float
+        RMS distance after the fit, mm.
+    """
+    src = np.asarray(src, float)
+    dst = np.asarray(dst, float)
+    ms, md = src.mean(axis=1, keepdims=True), dst.mean(axis=1, keepdims=True)
+    a, b = src - ms, dst - md
+    cov = np.einsum("bni,bnj->bij", b, a) / src.shape[1]
+    U, S, Vt = np.linalg.svd(cov)
+    d = np.sign(np.linalg.det(U @ Vt))
+    d[d == 0] = 1.0
+    D = np.ones((len(d), 3))
+    D[:, 2] = d
+    R = np.einsum("bij,bj,bjk->bik", U, D, Vt)
+    var = (a**2).sum(axis=(1, 2)) / src.shape[1]
+    s = (S * D).sum(axis=1) / np.maximum(var, 1e-12)
+    s = np.clip(s, *scale_range)
+    t = md[:, 0] - s[:, None] * np.einsum("bij,bj->bi", R, ms[:, 0])
+    fit = s[:, None, None] * np.einsum("bij,bnj->bni", R, src) + t[:, None, :]
+    rms = np.sqrt(((fit - dst) ** 2).sum(axis=2).mean(axis=1))
+    return s, R, t, rms
+
+
+@dataclass(frozen=True)
+class FrameLabels:
+    """Labels of one frame's points.
+
+    Attributes
+    ----------
+    labels : (N,) int
+        Marker index per point, -1 for unlabelled points.
+    hand_rms_mm : float
+        RMS of the hand fit (NaN if no fit).
+    ok : bool
+    message : str
+    """
+
+    labels: np.ndarray
+    hand_rms_mm: float
+    ok: bool
+    message: str = ""
+
+
+def _anchor_triple(tmpl: np.ndarray) -> list[int]:
+    d = np.linalg.norm(tmpl[:, None] - tmpl[None], axis=-1)
+    i, j = np.unravel_index(np.argmax(d), d.shape)
+    u = (tmpl[j] - tmpl[i]) / d[i, j]
+    off = tmpl - tmpl[i]
+    perp = np.linalg.norm(off - (off @ u)[:, None] * u, axis=1)
+    perp[[i, j]] = -1
+    return [int(i), int(j), int(np.argmax(perp))]
+
+
+def _size_cost(diam_obs: np.ndarray, diam_tmpl: np.ndarray) -> np.ndarray:
+    c = np.abs(diam_obs - diam_tmpl)
+    return np.where(np.isfinite(c), c, 0.0)
+
+
+def label_frame(
+    points,
+    markerset: MarkerSet,
+    *,
+    diameters_mm=None,
+    fixed: Mapping[int, int] | None = None,
+    candidates=None,
+    options: LabelOptions | None = None,
+) -> FrameLabels:
+    """Fit the marker set to one frame's points.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+    markerset : MarkerSet
+    diameters_mm : (N,) float, optional
+        Estimated marker diameters (NaN unknown), the size cue.
+    fixed : Mapping[int, int], optional
+        Marker index -> point index already known (from tracks or the user).
+    candidates : (N,) bool, optional
+        Points that may take a new label (default: all points not in ``fixed``).
+    options : LabelOptions, optional
+
+    Returns
+    -------
+    FrameLabels
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    opt = options or LabelOptions()
+    P = np.asarray(points, float).reshape(-1, 3)
+    N = len(P)
+    diam = np.full(N, np.nan) if diameters_mm is None else np.asarray(diameters_mm, float).ravel()
+    fixed = dict(fixed or {})
+    labels = np.full(N, -1, dtype=np.int64)
+    for m, i in fixed.items():
+        labels[i] = m
+    labels0 = labels.copy()
+    free = labels < 0 if candidates is None else (np.asarray(candidates, bool) & (labels < 0))
+    hand = markerset.hand_indices
+    tmpl = markerset.positions_mm
+    dtm = markerset.diameters_mm
+    lo, hi = opt.scale_range
+
+    fixed_hand = [m for m in hand if m in fixed]
+    if len(fixed_hand) >= 3:
+        src = tmpl[fixed_hand][None]
+        dst = P[[fixed[m] for m in fixed_hand]][None]
+        s, R, t, rms = similarity_fit(src, dst, opt.scale_range)
+        s, R, t = s[0], R[0], t[0]
+    else:
+        anchors = [int(hand[k]) for k in _anchor_triple(tmpl[hand])]
+        pool = [np.nonzero(free)[0] if a not in fixed else np.array([fixed[a]]) for a in anchors]
+        combos = [c for c in itertools.product(*pool) if len(set(c)) == 3]
+        if not combos:
+            return FrameLabels(labels, np.nan, False, "fewer than 3 candidate hand points")
+        C = np.asarray(combos)
+        # Prune by pairwise distances against the template (within the scale range).
+        keep = np.ones(len(C), bool)
+        for u, v in ((0, 1), (0, 2), (1, 2)):
+            dt = np.linalg.norm(tmpl[anchors[u]] - tmpl[anchors[v]])
+            do = np.linalg.norm(P[C[:, u]] - P[C[:, v]], axis=1)
+            keep &= (do >= 0.8 * lo * dt) & (do <= 1.2 * hi * dt)
+        C = C[keep]
+        if len(C) == 0:
+            return FrameLabels(labels, np.nan, False, "no point triple matches the hand's shape")
+        s_b, R_b, t_b, rms_b = similarity_fit(
+            np.broadcast_to(tmpl[anchors], (len(C), 3, 3)), P[C], opt.scale_range
+        )
+        # Score every hypothesis over all hand markers.
+        pred = s_b[:, None, None] * np.einsum("bij,hj->bhi", R_b, tmpl[hand]) + t_b[:, None]
+        dist = np.linalg.norm(pred[:, :, None, :] - P[None, None, :, :], axis=-1)  # (B, h, N)
+        best_cost, best = np.inf, None
+        for b in np.argsort(rms_b, kind="stable")[:400]:
+            cost_m = dist[b] + opt.size_weight * _size_cost(diam[None, :], dtm[hand][:, None])
+            allowed = np.tile(free, (len(hand), 1))
+            for k, m in enumerate(hand):
+                if m in fixed:
+                    allowed[k] = False
+                    allowed[k, fixed[m]] = True
+            for k, a in enumerate(anchors):
+                row = list(hand).index(a)
+                allowed[row] = False
+                allowed[row, C[b, k]] = True
+            cm = np.where(allowed, cost_m, 1e6)
+            r, c = linear_sum_assignment(cm)
+            ok = cm[r, c] < opt.hand_tol_mm * 2
+            miss = len(hand) - ok.sum()
+            total = float(np.sqrt((cm[r[ok], c[ok]] ** 2).mean())) + miss * opt.hand_tol_mm
+            if total < best_cost:
+                best_cost, best = total, dict(zip(hand[r[ok]], c[ok], strict=True))
+        if best is None or len(best) < 3:
+            return FrameLabels(labels0, np.nan, False, "hand markers not found")
+        ms_ = sorted(best)
+        s, R, t, rms = similarity_fit(tmpl[ms_][None], P[[best[m] for m in ms_]][None])
+        s, R, t = s[0], R[0], t[0]
+        for m, i in best.items():
+            labels[i] = m
+        free = free & (labels < 0)
+    # Any hand markers still unlabelled: nearest free point to the prediction.
+    pred_all = s * tmpl @ R.T + t
+    missing_hand = [m for m in hand if m not in set(labels[labels >= 0].tolist())]
+    if missing_hand and free.any():
+        idx = np.nonzero(free)[0]
+        cm = np.linalg.norm(pred_all[missing_hand][:, None] - P[idx][None], axis=-1)
+        cm = cm + opt.size_weight * _size_cost(diam[idx][None], dtm[missing_hand][:, None])
+        r, c = linear_sum_assignment(cm)
+        for rr, cc in zip(r, c, strict=True):
+            if cm[rr, cc] < opt.hand_tol_mm:
+                labels[idx[cc]] = missing_hand[rr]
+        free = free & (labels < 0)
+    hl = [m for m in hand if m in set(labels.tolist())]
+    if len(hl) < 3:
+        return FrameLabels(labels0, np.nan, False, "fewer than 3 hand markers found")
+    _, _, _, rms = similarity_fit(
+        tmpl[hl][None],
+        P[[int(np.nonzero(labels == m)[0][0]) for m in hl]][None],
+        opt.scale_range,
+    )
+    hand_rms = float(rms[0])
+    if hand_rms > opt.hand_tol_mm:
+        return FrameLabels(
+            labels0, hand_rms, False, f"hand fit RMS {hand_rms:.1f} mm > {opt.hand_tol_mm} mm"
+        )
+    # Finger chains.
+    for chain in markerset.chain_indices.values():
+        _label_chain(P, diam, chain, labels, free, (s, R, t), pred_all, markerset, opt)
+        free = free & (labels < 0)
+    return FrameLabels(labels, hand_rms, True, "")
+
+
+def _label_chain(P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt) -> None:
+    """Assign the missing markers of one chain (in place).
+
+    The cost keeps the template's link lengths and keeps each marker near its finger's
+    flexion plane: its lateral (hand-frame z) offset changes little as the finger flexes,
+    while its position in that plane is only a weak prior.
+    """
+    scale, R, t = fit
+    lateral = ((P - t) @ R / scale)[:, 2]
+    where = {int(m): int(np.nonzero(labels == m)[0][0]) for m in chain if (labels == m).any()}
+    missing = [m for m in chain if m not in where]
+    if not missing:
+        return
+    idx = list(np.nonzero(free)[0])
+    if not idx:
+        return
+    tmpl = ms.positions_mm
+    links = [
+        (chain[k], chain[k + 1], scale * np.linalg.norm(tmpl[chain[k + 1]] - tmpl[chain[k]]))
+        for k in range(len(chain) - 1)
+    ]
+    options_per = [[*idx, -1] for _ in missing]
+    best, best_cost = None, np.inf
+    for combo in itertools.product(*options_per):
+        used = [c for c in combo if c >= 0]
+        if len(set(used)) != len(used):
+            continue
+        assign = dict(where)
+        assign.update({m: c for m, c in zip(missing, combo, strict=True) if c >= 0})
+        cost = 0.0
+        bad = False
+        for a, b, length in links:
+            if a in assign and b in assign:
+                err = abs(np.linalg.norm(P[assign[a]] - P[assign[b]]) - length)
+                if err > opt.link_tol_mm:
+                    bad = True
+                    break
+                cost += (err / opt.link_sigma_mm) ** 2
+            else:
+                cost += (opt.link_tol_mm / opt.link_sigma_mm) ** 2  # as bad as the worst kept
+        if bad:
+            continue
+        for m, c in zip(missing, combo, strict=True):
+            if c >= 0:
+                cost += 0.02 * np.linalg.norm(P[c] - pred_all[m]) / opt.link_sigma_mm
+                cost += ((lateral[c] - tmpl[m, 2]) / opt.lateral_sigma_mm) ** 2
+                sc = _size_cost(diam[c : c + 1], ms.diameters_mm[m : m + 1])[0]
+                cost += opt.size_weight * sc / opt.link_sigma_mm
+        if cost < best_cost:
+            best_cost, best = cost, combo
+    if best is None:
+        return
+    for m, c in zip(missing, best, strict=True):
+        if c >= 0:
+            labels[c] = m
+
+
+@dataclass(frozen=True)
+class Labelling:
+    """Labelled marker tracks of a trial.
+
+    Attributes
+    ----------
+    track_label : (K,) int
+        Marker index of each track, -1 if unlabelled.
+    positions : (T, M, 3) float
+        mm, NaN where a marker was not seen.
+    residual_px : (T, M) float
+    n_views : (T, M) int
+        Cameras that saw the marker (0 in gaps).
+    key_frame : int
+        The frame the labelling started from.
+    unlabelled_points : int
+        Points (over all frames) on tracks that no label fits.
+    never_found : tuple of str
+        Markers with no data at all.
+    """
+
+    track_label: np.ndarray
+    positions: np.ndarray
+    residual_px: np.ndarray
+    n_views: np.ndarray
+    key_frame: int
+    unlabelled_points: int
+    never_found: tuple[str, ...]
+
+
+def _overlaps(tracks: Tracks, k: int, label: int, track_label: np.ndarray) -> bool:
+    same = np.nonzero(track_label == label)[0]
+    s, e = tracks.start[k], tracks.stop[k]
+    return bool(np.any((tracks.start[same] < e) & (tracks.stop[same] > s)))
+
+
+def label_tracks(
+    tracks: Tracks,
+    frames: Sequence[FramePoints],
+    markerset: MarkerSet,
+    *,
+    initial: Mapping[str, Sequence[float]] | None = None,
+    initial_frame: int = 0,
+    options: LabelOptions | None = None,
+) -> Labelling:
+    """Label tracks with the markers of ``markerset``.
+
+    Parameters
+    ----------
+    tracks : Tracks
+        From :func:`recon.track.link_tracks` on ``frames``.
+    frames : sequence of FramePoints, length T
+    markerset : MarkerSet
+    initial : Mapping[str, (3,) float], optional
+        A user-labelled frame: marker name -> position (mm) at ``initial_frame``. It overrides
+        the automatic key-frame fit for the markers it names.
+    options : LabelOptions, optional
+
+    Raises
+    ------
+    LabelError
+        When no frame can be fitted at all.
+    """
+    opt = options or LabelOptions()
+    T, K, M = tracks.n_frames, tracks.n_tracks, len(markerset)
+    track_label = np.full(K, -1, dtype=np.int64)
+
+    def frame_fit(t: int, candidate_tracks=None) -> FrameLabels:
+        fp = frames[t]
+        ks = np.nonzero(tracks.point_index[t] >= 0)[0]
+        fixed = {}
+        cand = np.zeros(len(fp), bool)
+        for k in ks:
+            i = tracks.point_index[t, k]
+            if track_label[k] >= 0:
+                fixed[int(track_label[k])] = int(i)
+            elif candidate_tracks is None or k in candidate_tracks:
+                cand[i] = True
+        return label_frame(
+            fp.points,
+            markerset,
+            diameters_mm=fp.diameter_mm,
+            fixed=fixed,
+            candidates=cand,
+            options=opt,
+        )
+
+    def adopt(t: int, fl: FrameLabels) -> int:
+        n = 0
+        for k in np.nonzero(tracks.point_index[t] >= 0)[0]:
+            if track_label[k] >= 0:
+                continue
+            lab = fl.labels[tracks.point_index[t, k]]
+            if lab >= 0 and not _overlaps(tracks, k, lab, track_label):
+                track_label[k] = lab
+                n += 1
+        return n
+
+    key = -1
+    if initial:
+        fp = frames[initial_frame]
+        for name, pos in initial.items():
+            m = markerset.index(name)
+            if len(fp) == 0:
+                break
+            d = np.linalg.norm(fp.points - np.asarray(pos, float), axis=1)
+            i = int(np.argmin(d))
+            if d[i] < 10.0:
+                k = np.nonzero(tracks.point_index[initial_frame] == i)[0]
+                if len(k):
+                    track_label[k[0]] = m
+        key = initial_frame
+        adopt(initial_frame, frame_fit(initial_frame))
+    else:
+        counts = np.array([len(f) for f in frames])
+        order = [t for t in range(T) if counts[t] >= M]
+        order += [int(t) for t in np.argsort(-counts, kind="stable") if counts[t] < M]
+        best = None
+        for t in order[: opt.max_keyframe_attempts]:
+            fl = frame_fit(t)
+            if fl.ok:
+                n_lab = int((fl.labels >= 0).sum())
+                if best is None or n_lab > best[0]:
+                    best = (n_lab, t, fl)
+                if n_lab == M:
+                    break
+        if best is None:
+            raise LabelError(
+                f"marker set {markerset.name}: could not fit its hand markers "
+                f"({', '.join(markerset.markers[i] for i in markerset.hand_indices)}) to any "
+                f"of {min(len(order), opt.max_keyframe_attempts)} frames tried; check the "
+                "marker set (hand side, positions) or give a labelled first frame"
+            )
+        _, key, fl = best
+        adopt(key, fl)
+    # Sweep forward, then backward, labelling tracks as they appear.
+    attempts = np.zeros(K, dtype=np.int64)
+    for t in [*range(key, T), *range(key - 1, -1, -1)]:
+        ks = np.nonzero(tracks.point_index[t] >= 0)[0]
+        todo = [k for k in ks if track_label[k] < 0 and attempts[k] < opt.max_track_attempts]
+        if not todo:
+            continue
+        present = set(track_label[ks][track_label[ks] >= 0].tolist())
+        if len(present) == M:
+            continue
+        for k in todo:
+            attempts[k] += 1
+        fl = frame_fit(t, set(todo))
+        if fl.ok:
+            adopt(t, fl)
+    positions = np.full((T, M, 3), np.nan)
+    residual = np.full((T, M), np.nan)
+    views = np.zeros((T, M), dtype=np.int64)
+    unlabelled = 0
+    for k in range(K):
+        rows = np.nonzero(tracks.point_index[:, k] >= 0)[0]
+        if track_label[k] < 0:
+            unlabelled += len(rows)
+            continue
+        m = track_label[k]
+        for t in rows:
+            i = tracks.point_index[t, k]
+            positions[t, m] = frames[t].points[i]
+            residual[t, m] = frames[t].residual_px[i]
+            views[t, m] = int((frames[t].blob_index[i] >= 0).sum())
+    never = tuple(markerset.markers[m] for m in range(M) if not (track_label == m).any())
+    return Labelling(track_label, positions, residual, views, key, unlabelled, never)

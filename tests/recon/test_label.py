@@ -1,0 +1,127 @@
+"""Labelling: a hand after a random rigid motion, flexed fingers, gaps and re-identification."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from recon.label import LabelError, label_frame, label_tracks, similarity_fit
+from recon.markerset import builtin_markerset, default_markerset
+from recon.match import FramePoints
+from recon.track import TrackOptions, link_tracks
+from tests.recon.synthetic import posed_hand, random_rotation
+
+
+def test_similarity_fit_recovers_motion(rng):
+    src = rng.normal(0, 50, (1, 6, 3))
+    R = random_rotation(rng)
+    dst = 1.1 * src @ R.T + [10.0, -5.0, 3.0]
+    s, Rf, _, rms = similarity_fit(src, dst)
+    assert abs(s[0] - 1.1) < 1e-9 and np.abs(Rf[0] - R).max() < 1e-9 and rms[0] < 1e-9
+
+
+@pytest.mark.parametrize("name", ["right_hand_7", "left_hand_7", "right_hand_four_finger"])
+def test_label_after_random_rigid_motion(rng, name):
+    ms = builtin_markerset(name)
+    for trial in range(5):
+        X = posed_hand(
+            ms,
+            flex_deg=rng.uniform(0, 40, 3),
+            scale=rng.uniform(0.9, 1.1),
+            rotation=random_rotation(rng),
+            translation=rng.uniform(-300, 300, 3),
+            jitter_mm=1.5,
+            rng=rng,
+        )
+        perm = rng.permutation(len(ms))
+        fl = label_frame(X[perm], ms, diameters_mm=ms.diameters_mm[perm])
+        assert fl.ok, fl.message
+        np.testing.assert_array_equal(fl.labels, perm, err_msg=f"{name} trial {trial}")
+
+
+def test_size_cue_used_and_extra_point(rng):
+    ms = default_markerset()
+    X = posed_hand(ms, flex_deg=(20, 30, 10), rotation=random_rotation(rng))
+    extra = X.mean(axis=0) + np.array([0.0, 0.0, 60.0])  # a stray reflection
+    pts = np.vstack([X, extra])
+    fl = label_frame(pts, ms, diameters_mm=np.r_[ms.diameters_mm, 6.0])
+    np.testing.assert_array_equal(fl.labels, [*range(7), -1])
+
+
+def _frames_for(ms, rng, T=30, hide=None):
+    frames, truth = [], []
+    R0 = random_rotation(rng)
+    for t in range(T):
+        a = np.deg2rad(0.5 * t)
+        Rt = R0 @ np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        X = posed_hand(
+            ms, flex_deg=(1.5 * t, 2.0 * t, 1.0 * t), rotation=Rt, translation=[t * 1.0, 0.0, 0.0]
+        )
+        truth.append(X)
+        vis = np.ones(len(ms), bool)
+        if hide is not None:
+            vis &= ~hide(t)
+        perm = rng.permutation(np.nonzero(vis)[0])
+        n = len(perm)
+        frames.append(
+            FramePoints(X[perm], np.zeros(n), np.zeros((n, 4), int), ms.diameters_mm[perm])
+        )
+    return frames, np.array(truth)
+
+
+def test_labels_carry_along_tracks_and_reappearing_marker(rng):
+    ms = default_markerset()
+    tip, rwra = ms.index("TIP2"), ms.index("RWRA")
+
+    def hide(t):
+        h = np.zeros(len(ms), bool)
+        h[tip] = 10 <= t < 15  # a gap in the middle
+        h[rwra] = t < 3  # missing at the start
+        return h
+
+    frames, truth = _frames_for(ms, rng, hide=hide)
+    tracks = link_tracks(frames, TrackOptions(gate_mm=8.0))
+    lab = label_tracks(tracks, frames, ms)
+    assert lab.positions.shape == (30, 7, 3) and lab.never_found == ()
+    seen = np.isfinite(lab.positions[..., 0])
+    assert seen.sum() == sum(len(f) for f in frames) and lab.unlabelled_points == 0
+    assert np.nanmax(np.abs(lab.positions - truth)) < 1e-9
+    assert not seen[10:15, tip].any() and seen[15:, tip].all() and seen[3:, rwra].all()
+
+
+def test_user_labelled_first_frame_overrides(rng):
+    ms = default_markerset()
+    frames, truth = _frames_for(ms, rng, T=5)
+    tracks = link_tracks(frames)
+    # The user swaps DIP2 and PIP2 on purpose: the user's labels win.
+    i_dip, i_pip = ms.index("DIP2"), ms.index("PIP2")
+    initial = {name: truth[0, k] for k, name in enumerate(ms.markers)}
+    initial["DIP2"], initial["PIP2"] = truth[0, i_pip], truth[0, i_dip]
+    lab = label_tracks(tracks, frames, ms, initial=initial)
+    np.testing.assert_allclose(lab.positions[:, i_dip], truth[:, i_pip])
+
+
+def test_unfittable_marker_set_says_so(rng):
+    ms = default_markerset()
+    frames = [
+        FramePoints(
+            rng.uniform(-500, 500, (2, 3)), np.zeros(2), np.zeros((2, 4), int), np.full(2, np.nan)
+        )
+        for _ in range(3)
+    ]
+    with pytest.raises(LabelError, match="could not fit its hand markers"):
+        label_tracks(link_tracks(frames), frames, ms)
+    four = builtin_markerset("right_hand_four_finger")
+    frames7, _ = _frames_for(ms, rng, T=3)
+    # Seven markers cannot satisfy the 18-marker set; the missing ones are named.
+    lab = label_tracks(
+        link_tracks(frames7),
+        frames7,
+        four,
+        initial={
+            n: p
+            for n, p in zip(ms.markers, _frames_for(ms, rng, T=1)[1][0], strict=True)
+            if n in four.markers
+        },
+    )
+    assert "TIP5" in lab.never_found
