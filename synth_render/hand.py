@@ -246,7 +246,9 @@ class HandBody:
                 u = v / length
                 dorsal = np.column_stack([u[:, 1], -u[:, 0], np.zeros(len(u))])
                 r = radii[k]
-                surface = max(geom.d_mm[k] - r_m, 0.0)  # dorsal skin below the marker
+                # dorsal skin under the markers of both joints of this bone (the tip has none)
+                d_joint = geom.d_mm[0] if k == 0 else min(geom.d_mm[k - 1], geom.d_mm[k])
+                surface = max(d_joint - r_m, 0.0)
                 axis_shift = -(r - surface) * dorsal
                 start = proximal + axis_shift + u * r  # keep the joints free of overlap
                 end = distal + axis_shift

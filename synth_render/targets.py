@@ -211,7 +211,7 @@ class WandSpec:
             "[markers]",
         ]
         for n, p in zip(self.marker_names, self.points_mm, strict=True):
-            lines.append(f"{n} = [{p[0]!r}, {p[1]!r}, {p[2]!r}]")
+            lines.append(f"{n} = [{float(p[0])!r}, {float(p[1])!r}, {float(p[2])!r}]")
         return "\n".join(lines) + "\n"
 
     def poses(self, n: int, centre_mm, rng: np.random.Generator) -> np.ndarray:

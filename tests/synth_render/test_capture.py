@@ -1,0 +1,144 @@
+"""A whole capture on disk: layout, truth files, reproducibility and skin gaps."""
+
+import hashlib
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from synth_render.capture import render_capture
+from synth_render.scene import scene_from_dict
+
+pytestmark = pytest.mark.render
+
+SMALL = {
+    "seed": 7,
+    "motion": {"cycles": 1, "cycle_s": 0.5, "rate_hz": 12.0},
+    "rig": {"width_px": 320, "height_px": 256, "focal_px": 500.0},
+    "render": {"supersample": 1},
+    "sensor": {"noise_sd": 1.0},
+    "captures": {"board_frames": 2, "wand_frames": 3, "static_frames": 1},
+}
+
+
+def _digest(root: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+@pytest.fixture(scope="module")
+def small_capture(tmp_path_factory, gl_context):
+    out = tmp_path_factory.mktemp("cap") / "a"
+    return render_capture(scene_from_dict(SMALL), out, preview=True)
+
+
+def test_layout_and_truth(small_capture):
+    from calib.rigfile import read_rig
+    from calib.wand import read_wand
+    from recon.formats import read_trajectory
+
+    root = small_capture.root
+    rig = read_rig(small_capture.rig)
+    assert rig.names == ("cam0", "cam1", "cam2", "cam3")
+    for cap, n in (("trial", 6), ("board", 2), ("wand", 3), ("static", 1)):
+        for cam in rig.names:
+            files = sorted((root / cap / cam).glob("*.png"))
+            assert [f.name for f in files] == [f"{k:06d}.png" for k in range(n)]
+    img = cv2.imread(str(root / "trial" / "cam0" / "000000.png"), cv2.IMREAD_UNCHANGED)
+    assert img.shape == (256, 320) and img.dtype == np.uint8
+    truth = json.loads(small_capture.truth.read_text())
+    tr = truth["trial"]
+    assert truth["seed"] == 7 and truth["scene"]["rig"]["focal_px"] == 500.0
+    assert tr["d_mm"] == [4.85, 8.58, 12.23] and tr["L_mm"] == [14.33, 27.11, 37.69]
+    centres = np.array(tr["centres_wrist_mm"]["2"])
+    assert centres.shape == (6, 4, 3)
+    # |L_i| from the truth centres is the bone length in every frame
+    L = np.linalg.norm(np.diff(centres, axis=1), axis=2)
+    np.testing.assert_allclose(L, np.broadcast_to(tr["L_mm"], L.shape), atol=1e-6)
+    traj = read_trajectory(small_capture.markers_c3d)
+    assert traj.markers == tuple(tr["markers"]) and traj.positions.shape == (6, 7, 3)
+    assert traj.rate_hz == 12.0
+    # C3D tracks = world_from_wrist applied to the model (checked at TIP2 = C0)
+    R = np.array(tr["world_from_wrist"]["rotation"])
+    t = np.array(tr["world_from_wrist"]["translation_mm"])
+    tip_world = np.einsum("tij,tj->ti", R, centres[:, 0]) + t
+    np.testing.assert_allclose(traj.marker("TIP2"), tip_world, atol=1e-3)
+    wand = read_wand(small_capture.wand_file)
+    assert wand.n_markers == 3 and wand.length_mm == 240.0
+    assert small_capture.preview.is_file()
+
+
+def test_board_corners_in_images_match_truth(small_capture):
+    from calib.board import Board
+    from calib.rigfile import read_rig
+
+    rig = read_rig(small_capture.rig)
+    truth = json.loads(small_capture.truth.read_text())
+    board = Board.parse(truth["board"]["spec"])
+    P = np.array(truth["board"]["world_from_board"])[0]
+    world = board.object_points @ P[:3, :3].T + P[:3, 3]
+    errors = []
+    for cam in rig.cameras:
+        img = cv2.imread(str(small_capture.root / "board" / cam.name / "000000.png"), 0)
+        det = board.detect(img)
+        ok = np.isfinite(det[:, 0])
+        errors.append(det[ok] - cam.project(world[ok]))
+    err = np.concatenate(errors)
+    assert len(err) >= 40
+    # small noisy 320x256 images (20 px squares): the detector's scatter, no offset
+    assert np.median(np.linalg.norm(err, axis=1)) < 0.6
+    assert np.all(np.abs(err.mean(axis=0)) < 0.15)
+
+
+def test_same_seed_same_bytes_other_seed_differs(small_capture, tmp_path):
+    again = render_capture(scene_from_dict(SMALL), tmp_path / "b")
+    first = _digest(small_capture.root)
+    first.pop("preview.png")
+    assert _digest(again.root) == first
+    other = render_capture(scene_from_dict({**SMALL, "seed": 8}), tmp_path / "c")
+    d = _digest(other.root)
+    assert d["rig.toml"] == first["rig.toml"]
+    assert d["trial/cam0/000000.png"] != first["trial/cam0/000000.png"]
+
+
+def test_skin_hides_markers(tmp_path, gl_context):
+    """The skinned hand produces gaps: markers seen without skin but hidden with it."""
+    base = {
+        "seed": 3,
+        "motion": {"cycles": 1, "cycle_s": 1.0, "rate_hz": 10.0, "lag": [0.0, 0.0, 0.0]},
+        "rigid": {"rotation_amplitude_deg": [0.0, 0.0, 0.0]},
+        "rig": {"width_px": 320, "height_px": 256, "focal_px": 600.0, "distortion": [0] * 5},
+        "render": {"supersample": 1},
+        "captures": {"board_frames": 0, "wand_frames": 0, "static_frames": 0},
+    }
+    bare = render_capture(scene_from_dict(base), tmp_path / "bare")
+    skinned = render_capture(scene_from_dict({**base, "hand": {"skin": True}}), tmp_path / "skin")
+    from calib.rigfile import read_rig
+    from recon.formats import read_trajectory
+
+    rig = read_rig(bare.rig)
+    traj = read_trajectory(bare.markers_c3d)
+    hidden = np.zeros((traj.n_frames, len(rig), traj.n_markers), bool)
+    seen = np.zeros_like(hidden)
+    for c, cam in enumerate(rig.cameras):
+        for t in range(traj.n_frames):
+            a = cv2.imread(str(bare.trial / cam.name / f"{t:06d}.png"), 0)
+            b = cv2.imread(str(skinned.trial / cam.name / f"{t:06d}.png"), 0)
+            px = np.rint(cam.project(traj.positions[t])).astype(int)
+            lit_a = a[px[:, 1], px[:, 0]] > 200
+            lit_b = b[px[:, 1], px[:, 0]] > 200
+            seen[t, c] = lit_a
+            hidden[t, c] = lit_a & ~lit_b
+    n_hidden = int(hidden.sum())
+    print(f"skin: {n_hidden} of {int(seen.sum())} marker views hidden")
+    assert n_hidden >= 5
+    assert n_hidden < 0.5 * seen.sum()  # the hand is still mostly visible
+    # gaps happen in flexion (the middle of the cycle), not at full extension (frame 0)
+    assert hidden[0].sum() == 0
+    tip = traj.markers.index("TIP2")
+    assert hidden[:, :, tip].any()
