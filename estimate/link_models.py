@@ -27,7 +27,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from estimate.directions import AXIS_PROXIMAL, PERP, bisector_direction, marker_links, unit
+from estimate.directions import AXIS_PROXIMAL, bisector_direction, marker_links, unit
 from jcor.shapes import check_shape
 
 
@@ -86,81 +86,133 @@ def paper_directions(markers, reference: McpReference | str) -> np.ndarray:
     return bisector_direction(links, nxt)
 
 
-def _lengths_from_centres(centres: np.ndarray, dC_dd: np.ndarray) -> tuple[np.ndarray, ...]:
-    """|L_i| and ∂|L_i|/∂d from centres (T, 4, 2) and their derivative (T, 4, 2, 3)."""
-    links = centres[:, 1:] - centres[:, :-1]
-    L_hat, lengths = unit(links)
-    dlink = dC_dd[:, 1:] - dC_dd[:, :-1]  # (T, 3, 2, 3)
-    jac = np.einsum("tia,tiak->tik", L_hat, dlink)
+# The kernels below work on "structure of arrays": points as (K, 2, T) with frames last, so
+# that every operation is one ufunc over contiguous frames (about 10× faster than (T, K, 2)
+# with einsum for the small fixed dimensions here).
+
+
+def _hypot(v: np.ndarray) -> np.ndarray:
+    """Norm over axis 1 of (K, 2, ...) → (K, ...)."""
+    return np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
+
+
+def _perp(v: np.ndarray) -> np.ndarray:
+    """Rotate (K, 2, ...) vectors by +90° (proximal-pointing → dorsal)."""
+    return np.stack([-v[:, 1], v[:, 0]], axis=1)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot product over axis 1 of (K, 2, ...) arrays."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+
+
+def _lengths_from_centres(C: np.ndarray, dC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """|L_i| (3, T) and ∂|L_i|/∂d_k (3, 3, T) from centres C (4, 2, T) and dC (4, 2, 3, T)."""
+    links = C[1:] - C[:-1]
+    lengths = _hypot(links)
+    L_hat = links / lengths[:, None]
+    dlink = dC[1:] - dC[:-1]  # (3, 2, 3, T)
+    jac = L_hat[:, 0, None] * dlink[:, 0] + L_hat[:, 1, None] * dlink[:, 1]
     return lengths, jac
 
 
-def _unit_jacobian(v_hat: np.ndarray, norm: np.ndarray) -> np.ndarray:
-    """∂(v/|v|)/∂v = (I − v̂ v̂ᵀ)/|v| for (T, 2) → (T, 2, 2)."""
-    eye = np.eye(2)[None]
-    return (eye - v_hat[:, :, None] * v_hat[:, None, :]) / norm[:, None, None]
+def _tridiagonal_solve3(diag, lower, upper, rhs):
+    """Solve a 3×3 tridiagonal system per frame (Thomas, no pivoting: S is near identity).
 
-
-def _consistent_directions(
-    centres: np.ndarray, reference: McpReference
-) -> tuple[np.ndarray, np.ndarray]:
-    """u_i bisecting the internal links, and ∂u_i/∂C_j, j = 1..3.
-
-    Returns ``U (T, 3, 2)`` and ``dU (T, 3, 2, 3, 2)`` indexed ``[t, i, :, j, :]``.
+    diag (3, T), lower (2, T) = S[1,0], S[2,1], upper (2, T) = S[0,1], S[1,2], rhs (3, ..., T).
     """
-    T = centres.shape[0]
-    seg_hat, seg_len = unit(centres[:, 1:] - centres[:, :-1])  # s_1..s_3, proximal-pointing
-    N = [_unit_jacobian(seg_hat[:, k], seg_len[:, k]) for k in range(3)]
-    b3 = _proximal_reference(centres[:, 3], reference)
-    if reference is McpReference.AXIS:
-        db3 = np.zeros((T, 2, 2))
-    else:
-        db3 = -_unit_jacobian(b3, np.linalg.norm(centres[:, 3], axis=1))
-    U = np.empty((T, 3, 2))
-    dU = np.zeros((T, 3, 2, 3, 2))
-    for i in range(3):  # joint i+1; C index j+1 -> column j
-        a = seg_hat[:, i]
-        b = seg_hat[:, i + 1] if i < 2 else b3
-        w_hat, w_norm = unit(a + b)
-        U[:, i] = w_hat @ PERP.T
-        Nw = PERP[None] @ _unit_jacobian(w_hat, w_norm)
-        # a = unit(C_{i+1} − C_i): +N on C_{i+1} (col i), −N on C_i (col i−1, if not the tip).
-        da = {i: N[i]}
-        if i >= 1:
-            da[i - 1] = -N[i]
-        db = {i + 1: N[i + 1], i: -N[i + 1]} if i < 2 else {2: db3}
-        for j in set(da) | set(db):
-            dU[:, i, :, j, :] = Nw @ (da.get(j, 0.0) + db.get(j, 0.0))
-    return U, dU
+    c0 = upper[0] / diag[0]
+    q0 = rhs[0] / diag[0]
+    den1 = diag[1] - lower[0] * c0
+    c1 = upper[1] / den1
+    q1 = (rhs[1] - lower[0] * q0) / den1
+    den2 = diag[2] - lower[1] * c1
+    y2 = (rhs[2] - lower[1] * q1) / den2
+    y1 = q1 - c1 * y2
+    y0 = q0 - c0 * y1
+    return np.stack([y0, y1, y2])
 
 
-def _consistent_centres(
-    markers: np.ndarray, d: np.ndarray, reference: McpReference, start: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, int, float]:
-    """Newton solve of C_i + |d_i| u_i(C) = M_i; returns centres, dC/dd, iterations, residual.
+class _ConsistentLinearisation:
+    """u_i(C) and the structure of ∂G/∂C for the consistent model at centres C (4, 2, T).
 
-    The converged Jacobian is reused for the implicit derivative
-    ``dC/dd = −(∂G/∂C)⁻¹ ∂G/∂d`` with ``∂G_i/∂|d_i| = u_i``.
+    In 2D ``∂(v/|v|)/∂v = p pᵀ/|v|`` with p ⟂ v̂, and ``∂u_i/∂w_i = −ŵ_i u_iᵀ/|w_i|``, so every
+    2×2 block ``∂u_i/∂C_j`` is an outer product ``ŵ_i ⊗ g_ij``, non-zero only for |i − j| ≤ 1.
+    The 6×6 Jacobian of ``G_i = C_i + |d_i| u_i − M_i`` is therefore ``I + A Bᵀ`` with A, B of
+    rank 3, and Woodbury's identity turns each 6×6 solve into a 3×3 tridiagonal one.
     """
-    T = markers.shape[0]
+
+    def __init__(self, C: np.ndarray, reference: McpReference) -> None:
+        seg = C[1:] - C[:-1]  # s_1..s_3, proximal-pointing
+        n = _hypot(seg)
+        s_hat = seg / n[:, None]
+        p = _perp(s_hat)
+        if reference is McpReference.AXIS:
+            b3 = np.broadcast_to(AXIS_PROXIMAL[:, None], C[3].shape)
+        else:
+            r = np.sqrt(C[3, 0] ** 2 + C[3, 1] ** 2)
+            b3 = -C[3] / r
+        b = np.concatenate([s_hat[1:], b3[None]], axis=0)
+        w = s_hat + b
+        m = _hypot(w)
+        self.w_hat = w / m[:, None]
+        self.u = _perp(self.w_hat)
+        # Joint i (0-based): a = ŝ_i moves with C_i (+) and C_{i−1} (−), b = ŝ_{i+1} with
+        # C_{i+1} (+) and C_i (−). g_diag[i] = g_ii, g_low[i−1] = g_{i,i−1}, g_up[i] = g_{i,i+1}.
+        ha = (_dot(self.u, p) / n)[:, None] * p  # (3, 2, T)
+        hb = (_dot(self.u[:2], p[1:]) / n[1:])[:, None] * p[1:]  # (2, 2, T)
+        diag = -ha
+        diag[:2] += hb
+        if reference is McpReference.MID:
+            pr = _perp(b3[None])[0]
+            diag[2] += ((self.u[2, 0] * pr[0] + self.u[2, 1] * pr[1]) / r) * pr
+        self.g_diag = diag / m[:, None]
+        self.g_low = ha[1:] / m[1:, None]
+        self.g_up = -hb / m[:2, None]
+
+    def solve(self, d: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        """Solve ``(∂G/∂C) x = rhs`` for rhs (3, 2, ..., T)."""
+        dw = d[:, None, None] * self.w_hat  # (3, 2, T): block k of column k of A
+        S_diag = 1.0 + _dot(self.g_diag, dw)
+        S_low = _dot(self.g_low, dw[:2])  # S[i, i−1] = g_{i,i−1} · dw_{i−1}
+        S_up = _dot(self.g_up, dw[1:])  # S[i, i+1] = g_{i,i+1} · dw_{i+1}
+        extra = rhs.ndim - 3
+        gd, gl, gu = (
+            g.reshape(g.shape[:2] + (1,) * extra + g.shape[2:])
+            for g in (self.g_diag, self.g_low, self.g_up)
+        )
+        q = _dot(gd, rhs)
+        q[1:] += _dot(gl, rhs[:2])
+        q[:2] += _dot(gu, rhs[1:])
+        y = _tridiagonal_solve3(S_diag, S_low, S_up, q)  # (3, ..., T)
+        dw_b = dw.reshape(dw.shape[:2] + (1,) * extra + dw.shape[2:])
+        return rhs - dw_b * y[:, None]
+
+
+def _consistent_centres(M, d, reference, start):
+    """Newton solve of ``C_i + |d_i| u_i(C) = M_i`` (arrays (4, 2, T)).
+
+    Returns centres (4, 2, T), dC/dd (4, 2, 3, T), iterations and the largest residual. The
+    converged linearisation gives the implicit derivative ``dC/dd = −(∂G/∂C)⁻¹ ∂G/∂d`` with
+    ``∂G_i/∂|d_i| = u_i``.
+    """
     C = start.copy()
-    eye6 = np.eye(6)[None]
     iterations = 0
     while True:
-        U, dU = _consistent_directions(C, reference)
-        G = C[:, 1:] + d[None, :, None] * U - markers[:, 1:]
-        JG = eye6 + (d[None, :, None, None, None] * dU).reshape(T, 6, 6)
+        lin = _ConsistentLinearisation(C, reference)
+        G = C[1:] + d[:, None, None] * lin.u - M[1:]
         resid = float(np.abs(G).max())
         if resid < 1e-10 or iterations == 40 or not np.isfinite(resid):
             break
-        C[:, 1:] -= np.linalg.solve(JG, G.reshape(T, 6, 1)).reshape(T, 3, 2)
+        C[1:] -= lin.solve(d, G)
         iterations += 1
-    dG_dd = np.zeros((T, 3, 2, 3))
+    T = M.shape[-1]
+    dG_dd = np.zeros((3, 2, 3, T))
     for k in range(3):
-        dG_dd[:, k, :, k] = U[:, k]
-    dC = -np.linalg.solve(JG, dG_dd.reshape(T, 6, 3)).reshape(T, 3, 2, 3)
-    dC_dd = np.concatenate([np.zeros((T, 1, 2, 3)), dC], axis=1)
-    return C, dC_dd, iterations, resid
+        dG_dd[k, :, k] = lin.u[k]
+    dC = np.zeros((4, 2, 3, T))
+    dC[1:] = -lin.solve(d, dG_dd)
+    return C, dC, iterations, resid
 
 
 class LinkFunction:
@@ -182,35 +234,42 @@ class LinkFunction:
         self.markers = check_shape("markers", markers, (None, 4, 2))
         self.model = LinkModel(model)
         self.mcp_reference = McpReference(mcp_reference)
-        self.paper_u = paper_directions(self.markers, self.mcp_reference)
+        self._M = np.ascontiguousarray(self.markers.transpose(1, 2, 0))  # (4, 2, T)
+        self._paper_u = np.ascontiguousarray(
+            paper_directions(self.markers, self.mcp_reference).transpose(1, 2, 0)
+        )
         T = self.markers.shape[0]
-        self._paper_dC = np.zeros((T, 4, 2, 3))
+        self._paper_dC = np.zeros((4, 2, 3, T))
         for k in range(3):
-            self._paper_dC[:, k + 1, :, k] = -self.paper_u[:, k]
-        self._last_centres: np.ndarray | None = None
+            self._paper_dC[k + 1, :, k] = -self._paper_u[k]
+        self._last: np.ndarray | None = None
 
-    def paper_centres(self, d: np.ndarray) -> np.ndarray:
-        centres = self.markers.copy()
-        centres[:, 1:] -= d[None, :, None] * self.paper_u
-        return centres
+    def _paper_centres(self, d: np.ndarray) -> np.ndarray:
+        C = self._M.copy()
+        C[1:] -= d[:, None, None] * self._paper_u
+        return C
 
     def __call__(self, d) -> LinkEvaluation:
         """Evaluate at ``d`` (3,) mm."""
         dv = check_shape("d", d, (3,))
+        its, resid = 0, 0.0
         if self.model is LinkModel.PAPER:
-            centres = self.paper_centres(dv)
-            lengths, jac = _lengths_from_centres(centres, self._paper_dC)
-            return LinkEvaluation(lengths, jac, centres)
-        start = self._last_centres if self._last_centres is not None else self.paper_centres(dv)
-        centres, dC_dd, its, resid = _consistent_centres(
-            self.markers, dv, self.mcp_reference, start
+            C, dC = self._paper_centres(dv), self._paper_dC
+        else:
+            start = self._last if self._last is not None else self._paper_centres(dv)
+            C, dC, its, resid = _consistent_centres(self._M, dv, self.mcp_reference, start)
+            if not resid < 1e-10 and self._last is not None:
+                self._last = None
+                return self(dv)
+            self._last = C
+        lengths, jac = _lengths_from_centres(C, dC)
+        return LinkEvaluation(
+            lengths=lengths.T,
+            jacobian=jac.transpose(2, 0, 1),
+            centres=C.transpose(2, 0, 1),
+            newton_iterations=its,
+            max_constraint_mm=resid,
         )
-        if resid >= 1e-10 and self._last_centres is not None:
-            self._last_centres = None
-            return self(dv)
-        self._last_centres = centres
-        lengths, jac = _lengths_from_centres(centres, dC_dd)
-        return LinkEvaluation(lengths, jac, centres, its, resid)
 
 
 def evaluate_links(
