@@ -113,6 +113,8 @@ def fit_similarity(src, dst, *, with_scale: bool = True) -> tuple[float, RigidTr
     """
     a = check_shape("src", src, ("N", 3))
     b = check_shape("dst", dst, ("N", 3))
+    if a.shape != b.shape:
+        raise ValueError(f"dst: expected shape {a.shape} like src, got {b.shape}")
     ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
     a, b = a[ok], b[ok]
     if a.shape[0] < 2:
@@ -133,5 +135,7 @@ def fit_similarity(src, dst, *, with_scale: bool = True) -> tuple[float, RigidTr
 
 def rotation_angle_deg(a: RigidTransform, b: RigidTransform) -> float:
     """Angle of the rotation taking ``a``'s rotation to ``b``'s, degrees."""
-    cos = (np.trace(a.rotation.T @ b.rotation) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    R = a.rotation.T @ b.rotation
+    cos = (np.trace(R) - 1.0) / 2.0
+    sin = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return float(np.degrees(np.arctan2(sin, cos)))

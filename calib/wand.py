@@ -12,8 +12,9 @@ A wand file is TOML::
 Identification (which blob is which marker) works per camera and frame:
 
 - collinear wands: the markers are found as the most collinear set of blobs, ordered along
-  the line (projection keeps the order); the direction is fixed by the unequal spacing (3
-  markers: the nearer end of the middle marker) or by the cross-ratio (4 or more markers);
+  the line (projection keeps the order); the direction is fixed by the unequal spacing (which
+  end the interior markers sit nearer), and with 4 or more markers the cross-ratio checks
+  that the blobs are the wand;
 - other wands (T-wand, L-frame, 4-5 markers): every assignment of blobs to markers is tested
   by a PnP fit with the camera's intrinsics, and the one that reprojects within tolerance wins.
 
@@ -244,19 +245,19 @@ def _identify_collinear(pts: np.ndarray, wand: Wand, tol_px: float) -> np.ndarra
     order = np.argsort(t)
     q, t = q[order], t[order]
     s = wand._line_coords[wand._order_on_line]
-    if m == 3:
-        ratio = (t[1] - t[0]) / (t[2] - t[0])
-        want = (s[1] - s[0]) / (s[2] - s[0])
-        if abs(ratio - 0.5) < 0.02:
+    # direction: the interior markers' relative positions (an affine approximation; the
+    # cross-ratio, which reversal leaves unchanged, only checks that this is the wand)
+    rel = (t[1:-1] - t[0]) / (t[-1] - t[0])
+    want = (s[1:-1] - s[0]) / (s[-1] - s[0])
+    err_f = np.abs(rel - want).max()
+    err_r = np.abs(rel - (1.0 - want[::-1])).max()
+    if abs(err_f - err_r) < 0.04:
+        return None
+    if m >= 4:
+        cr, want_cr = _cross_ratio(t[:4]), _cross_ratio(s[:4])
+        if abs(cr - want_cr) > 0.05 * abs(want_cr):
             return None
-        forward = (ratio < 0.5) == (want < 0.5)
-    else:
-        cr = _cross_ratio(t[:4])
-        want_fwd, want_rev = _cross_ratio(s[:4]), _cross_ratio(-s[::-1][:4])
-        err_f, err_r = abs(cr - want_fwd), abs(cr - want_rev)
-        if min(err_f, err_r) > 0.1 * abs(want_fwd) or abs(err_f - err_r) < 0.02 * abs(want_fwd):
-            return None
-        forward = err_f < err_r
+    forward = err_f < err_r
     if not forward:
         q = q[::-1]
     out = np.empty((m, 2))
