@@ -1,0 +1,44 @@
+"""OpenCV's stereo samples (../shared/data/opencv-stereo): 13 real pairs, 9x6 chessboard.
+
+Reference figures (OpenCV 5.1, README of the data): per-camera RMS 0.409 px (left), 0.459 px
+(right); stereoCalibrate RMS 0.448 px (0.445 refined jointly); baseline 3.34 squares.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from calib.board import Board
+from calib.calibrate import calibrate_board
+
+pytestmark = pytest.mark.realdata
+
+
+def test_opencv_stereo_pairs(shared_data):
+    folder = shared_data / "opencv-stereo"
+    if not folder.is_dir():
+        pytest.skip(f"{folder} not found")
+    board = Board.parse("chessboard:9x6:1")  # square size unknown: work in squares
+    left = sorted(folder.glob("left*.jpg"))
+    right = sorted(folder.glob("right*.jpg"))
+    assert len(left) == len(right) == 13
+    obs = np.stack(
+        [
+            [board.detect(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)) for p in side]
+            for side in (left, right)
+        ]
+    )
+    assert np.isfinite(obs).all()  # the board is found in all 13 pairs
+    res = calibrate_board(board, obs, [(640, 480)] * 2, ["left", "right"])
+    left_rms, right_rms = (r.rms_px for r in res.intrinsics)
+    assert left_rms <= 0.409
+    assert right_rms <= 0.459
+    assert res.report.rms_px <= 0.448  # the joint (stereo) RMS
+    for q in res.report.cameras:
+        assert q.rms_px <= 0.448
+    baseline = np.linalg.norm(
+        res.rig.camera("right").center_world - res.rig.camera("left").center_world
+    )
+    assert baseline == pytest.approx(3.34, abs=0.05)
