@@ -1,0 +1,61 @@
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from jcor.errors import InputFileError
+from synth_render.scene import Scene, load_scene, scene_from_dict, scene_to_dict
+
+SCENES = Path(__file__).resolve().parents[2] / "synth_render" / "scenes"
+
+
+def test_defaults_and_round_trip_through_dict():
+    s = Scene()
+    d = scene_to_dict(s)
+    assert d["rig"]["width_px"] == 1280 and d["rig"]["height_px"] == 1024
+    assert d["motion"]["rate_hz"] == 120.0 and d["render"]["shading"] == "flat"
+    assert scene_from_dict(d) == s
+
+
+@pytest.mark.parametrize("name", ["default", "skinned", "four_finger", "small"])
+def test_shipped_scenes_load(name):
+    s = load_scene(SCENES / f"{name}.toml")
+    assert isinstance(s, Scene)
+    if name == "four_finger":
+        assert s.hand.digits == (2, 3, 4, 5) and s.hand.skin
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("[rig]\nfocal_px = -5\n", r"\[rig\] focal_px: must be > 0"),
+        ("[rig]\nfocal_mm = 5\n", r"\[rig\] unknown key 'focal_mm'; known keys: n_cameras"),
+        ("[camera]\nx = 1\n", r"unknown key 'camera'"),
+        ("seed = -1\n", r"seed: must be a whole number"),
+        ("[hand]\nside = 'middle'\n", r"\[hand\] side: must be 'right' or 'left'"),
+        ("[hand]\ndigits = [2, 3]\n", r"\[hand\] digits"),
+        ("[render]\nshading = 'phong'\n", r"\[render\] shading: must be one of"),
+        ("[motion]\nflexion_deg = [1, 2]\n", r"\[motion\] flexion_deg: expected shape"),
+        ("[wand]\npositions_mm = [0, 100, 200]\n", r"\[wand\] positions_mm: .*unequal"),
+        ("[board]\ndictionary = 'DICT_9X9'\n", r"\[board\] .*unknown ArUco dictionary"),
+        ("[captures]\nwand_frames = -2\n", r"\[captures\] wand_frames"),
+        ("[sensor]\nnoise_sd = -1\n", r"\[sensor\] noise_sd"),
+        ("[rig\n", r"not valid TOML"),
+    ],
+)
+def test_bad_scene_values_name_the_file_section_and_key(tmp_path, text, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(InputFileError, match=match) as info:
+        load_scene(p)
+    assert str(p) in str(info.value)
+
+
+def test_missing_scene_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="scene file not found"):
+        load_scene(tmp_path / "nope.toml")
+
+
+def test_scene_is_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        Scene().seed = 3  # type: ignore[misc]
