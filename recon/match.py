@@ -8,7 +8,9 @@ blob within ``support_tol_px`` joins it. All hypotheses are refined on their rep
 error, and then accepted greedily, most views first and lowest residual next, each blob
 being used once (twice for a blob flagged as merged). Ghosts, the intersections of rays of
 *different* markers, lose in this competition because the real markers' blobs are taken by
-hypotheses with more views.
+hypotheses with more views. Finally, views from blobs flagged as merged (two touching
+markers) are left out of a point's triangulation when at least ``min_views`` clean views
+remain, since a split blob's centroid is less accurate.
 
 Shapes: per camera ``(n_c, 2)`` normalised coordinates; result ``(N, 3)`` points mm,
 ``(N, C)`` camera/blob tables.
@@ -227,7 +229,21 @@ def match_points(
                 used[c][row[c]] += 1
             chosen.append(h)
     chosen = np.asarray(chosen, dtype=np.int64)
-    H, X, res = H[chosen], X[chosen], res[chosen]
+    H, X, res = H[chosen].copy(), X[chosen], res[chosen]
+    # 5. Views from merged blobs are less accurate: leave them out where enough others remain.
+    if merged is not None and len(H):
+        is_m = np.zeros(H.shape, bool)
+        for c in range(C):
+            sel = H[:, c] >= 0
+            if sel.any():
+                is_m[sel, c] = np.asarray(merged[c], bool)[H[sel, c]]
+        clean = ((H >= 0) & ~is_m).sum(axis=1)
+        redo = is_m.any(axis=1) & (clean >= opt.min_views)
+        if redo.any():
+            H[redo] = np.where(is_m[redo], -1, H[redo])
+            obs_r = _gather(obs, H[redo])
+            Xr, rr = refine_points(P, geometry.focal_px, obs_r, triangulate_dlt(P, obs_r))
+            X[redo], res[redo] = Xr, rr
     diam = _diameters(P, geometry, X, H, radius_px)
     return FramePoints(X, res, H, diam)
 

@@ -140,3 +140,55 @@ def posed_hand(
         P += rng.normal(0, jitter_mm, P.shape)
     R = np.eye(3) if rotation is None else np.asarray(rotation)
     return P @ R.T + np.asarray(translation, float)
+
+
+HAND_TO_WORLD = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # dorsal up
+
+
+def hand_motion(markerset, T, *, rng=None, flex_max_deg=45.0):
+    """(T, M, 3) marker positions: the hand dorsal side up near the origin, the finger
+    flexing from straight to ``flex_max_deg`` at each joint while the hand drifts."""
+    out = []
+    centre = markerset.positions_mm.mean(axis=0) @ HAND_TO_WORLD.T
+    for t in range(T):
+        s = t / max(T - 1, 1)
+        a = np.deg2rad(10.0 * s)
+        Rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]])
+        f = flex_max_deg * s
+        X = posed_hand(
+            markerset,
+            flex_deg=(f, f, 0.6 * f),
+            rotation=Rz @ HAND_TO_WORLD,
+            translation=-Rz @ centre + np.array([20.0 * s, -10.0 * s, 5.0 * s]),
+        )
+        out.append(X)
+    return np.array(out)
+
+
+def render_frames(rig, positions, diameters_mm, dtype=np.uint8, value=230.0):
+    """Per camera, a list of T images of anti-aliased discs at the projected marker centres.
+
+    The disc radius is ``f · (d/2) / depth``. NaN positions are not drawn.
+    """
+    frames = {}
+    for cam in rig.cameras:
+        imgs = []
+        for X in positions:
+            px = cam.project(X)
+            depth = cam.cam_from_world.apply(X)[:, 2]
+            r = cam.K[0, 0] * (np.asarray(diameters_mm) / 2.0) / depth
+            imgs.append(disc_image(cam.size, px, r, value=value, dtype=dtype))
+        frames[cam.name] = imgs
+    return frames
+
+
+def write_capture(folder, frames, ext="png"):
+    """Write ``frames`` (camera -> images) as ``folder/<camera>/f0000.<ext>``."""
+    import cv2
+
+    for name, imgs in frames.items():
+        d = folder / name
+        d.mkdir(parents=True, exist_ok=True)
+        for k, img in enumerate(imgs):
+            cv2.imwrite(str(d / f"f{k:04d}.{ext}"), img)
+    return folder
