@@ -1,0 +1,178 @@
+"""Joint-centre optimiser: nlopt LD_SLSQP with the analytic gradient against scipy's SLSQP
+with finite differences (the paper's way: an SQP with a numerical gradient), on the same
+1,000-frame trials, in the same run.
+
+Target (issue 2): at least 20× faster than that baseline, and under 20 ms per trial.
+
+    python -m benchmarks.bench_estimate [--repeats 7] [--frames 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+from benchmarks.record import machine_info, machine_line, markdown_table, record
+from estimate.directions import eq12_direction
+from estimate.link_models import LinkFunction
+from estimate.optimize import ZHANG_D_MM, Bounds, SolverOptions, fit_link_model, link_cost
+from synth_render.finger import FingerGeometry, planar_finger
+
+TARGET_SPEEDUP = 20.0
+TARGET_MS = 20.0
+
+
+def trial_markers(n_frames: int, rng: np.random.Generator) -> np.ndarray:
+    s = (1 - np.cos(np.linspace(0, np.pi, n_frames))) / 2
+    angles = s[:, None] * np.array([70.0, 100.0, 80.0])
+    markers = planar_finger(FingerGeometry(), angles).markers
+    return markers + rng.normal(scale=0.1, size=markers.shape)
+
+
+def scipy_fd(markers: np.ndarray, model: str) -> tuple[np.ndarray, int]:
+    """The baseline: scipy SLSQP, cost only, gradient by finite differences."""
+    links = LinkFunction(markers, model, "axis")
+    bounds = Bounds()
+    d0 = np.asarray(ZHANG_D_MM)
+    x0 = np.r_[d0, links(d0).lengths.mean(axis=0)]
+    T = markers.shape[0]
+    res = minimize(
+        lambda x: link_cost(x, links)[0] / T,
+        x0,
+        method="SLSQP",
+        bounds=list(zip(bounds.lower, bounds.upper, strict=True)),
+        options={"ftol": 1e-12, "maxiter": 500},
+    )
+    return res.x, int(res.nfev)
+
+
+def paper_way_cost(x: np.ndarray, markers: np.ndarray) -> float:
+    """Eq 14 as the seed computes it: u_i from eq 12 (with eqs 7/8) in every evaluation."""
+    links = markers[:, 1:] - markers[:, :-1]  # l_1..l_3
+    T = markers.shape[0]
+    l4 = np.tile([0.0, -1.0], (T, 1)) * 10.0  # the MCP reference along −y of {w}
+    nxt = np.concatenate([links[:, 1:], l4[:, None]], axis=1)
+    u = np.empty((T, 3, 2))
+    for i in range(3):
+        a = links[:, i] / np.linalg.norm(links[:, i], axis=1, keepdims=True)
+        b = nxt[:, i] / np.linalg.norm(nxt[:, i], axis=1, keepdims=True)
+        theta = np.arctan2(b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0], (a * b).sum(axis=1))
+        u[:, i] = eq12_direction(links[:, i], nxt[:, i], theta)
+    d = np.r_[0.0, x[:3]]
+    U = np.concatenate([np.zeros((T, 1, 2)), u], axis=1)
+    L_t = links + d[None, :3, None] * U[:, :3] - d[None, 1:, None] * U[:, 1:]  # eq 13
+    r = x[3:][None, :] - np.linalg.norm(L_t, axis=2)
+    return float(np.sum(r * r)) / T
+
+
+def paper_way(markers: np.ndarray, model: str) -> tuple[np.ndarray, int]:
+    """The paper's way end to end: eq 12 in the cost, scipy SLSQP, finite differences."""
+    bounds = Bounds()
+    d0 = np.asarray(ZHANG_D_MM)
+    x0 = np.r_[d0, LinkFunction(markers, "paper", "axis")(d0).lengths.mean(axis=0)]
+    res = minimize(
+        paper_way_cost,
+        x0,
+        args=(markers,),
+        method="SLSQP",
+        bounds=list(zip(bounds.lower, bounds.upper, strict=True)),
+        options={"ftol": 1e-12, "maxiter": 500},
+    )
+    return res.x, int(res.nfev)
+
+
+def jcor_nlopt(markers: np.ndarray, model: str) -> tuple[np.ndarray, int]:
+    fit = fit_link_model(markers, SolverOptions(model=model))
+    return np.r_[fit.d_mm, fit.L_mm], fit.evaluations
+
+
+def timed(fn, *args, repeats: int):
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        times.append(time.perf_counter() - t0)
+    return np.array(times) * 1e3, out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--frames", type=int, default=1000)
+    parser.add_argument("--no-record", action="store_true", help="print only")
+    args = parser.parse_args(argv)
+    rng = np.random.default_rng(7)
+    markers = trial_markers(args.frames, rng)
+    truth = np.r_[FingerGeometry().d_mm, FingerGeometry().L_mm]
+    rows, raw = [], {"machine": machine_info(), "frames": args.frames, "models": {}}
+    cases = [
+        ("paper", "scipy SLSQP + FD, eq 12 in the cost (the paper's way)", paper_way),
+        ("paper", "scipy SLSQP + FD, jcor's cost", scipy_fd),
+        ("consistent", "scipy SLSQP + FD, jcor's cost", scipy_fd),
+    ]
+    for model, baseline_name, baseline in cases:
+        jcor_nlopt(markers, model)  # warm-up (imports, caches)
+        t_j, (x_j, n_j) = timed(jcor_nlopt, markers, model, repeats=args.repeats)
+        t_s, (x_s, n_s) = timed(baseline, markers, model, repeats=max(3, args.repeats // 2))
+        med_j, med_s = np.median(t_j), np.median(t_s)
+        ratio = med_s / med_j
+        met = ratio >= TARGET_SPEEDUP and med_j < TARGET_MS
+        agree = float(np.abs(x_j - x_s).max())
+        err = float(np.abs(x_j - truth).max())
+        rows.append(
+            [
+                model,
+                f"{med_j:.1f} ({t_j.min():.1f}–{t_j.max():.1f})",
+                f"{n_j}",
+                baseline_name,
+                f"{med_s:.1f} ({t_s.min():.1f}–{t_s.max():.1f})",
+                f"{n_s}",
+                f"{ratio:.1f}×",
+                f"{agree:.1e}",
+                f"{err:.3f}",
+                "met" if met else "missed",
+            ]
+        )
+        raw["models"][f"{model}: {baseline_name}"] = {
+            "jcor_ms": t_j.tolist(),
+            "baseline_ms": t_s.tolist(),
+            "jcor_evaluations": n_j,
+            "baseline_evaluations": n_s,
+            "speedup": ratio,
+            "max_abs_difference_mm": agree,
+            "max_abs_error_vs_truth_mm": err,
+            "target_met": bool(met),
+        }
+    header = [
+        "model",
+        "jcor nlopt, analytic grad (ms)",
+        "evals",
+        "baseline",
+        "baseline (ms)",
+        "evals",
+        "speed-up",
+        "max |Δx| (mm)",
+        "max error vs truth (mm)",
+        f"target ≥{TARGET_SPEEDUP:g}× and <{TARGET_MS:g} ms",
+    ]
+    table = markdown_table(header, rows)
+    print(table)
+    if not args.no_record:
+        body = (
+            f"`python -m benchmarks.bench_estimate`: one {args.frames}-frame flexion trial "
+            "(0→70/100/80°, 0.1 mm noise), median (min–max) of "
+            f"{args.repeats} runs for jcor and {max(3, args.repeats // 2)} for the baseline.\n\n"
+            f"{machine_line(raw['machine'])}\n\n{table}\n\n"
+            "The error vs truth of the `paper` model is its documented bias (MATH.md), not "
+            "solver error; both solvers agree on it."
+        )
+        record("bench_estimate", "Joint-centre optimiser (issue 2)", body, raw)
+        print("recorded in benchmarks/RESULTS.md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
