@@ -236,7 +236,6 @@ def detect_capture(capture: Capture, rig, options: ReconOptions | None = None):
         for a in range(0, T, max(step, 1)):
             tasks.append((c, s, a, min(a + step, T), size))
     bar = tqdm(total=T, desc="detect", unit="frame", disable=not opt.progress, leave=False)
-    n_images = len(names) * T
 
     def consume(c, name, out):
         for k, b, skip in out:
@@ -247,7 +246,7 @@ def detect_capture(capture: Capture, rig, options: ReconOptions | None = None):
         bar.update(len(out) / len(names))
 
     try:
-        if opt.workers <= 1 or n_images < 64:
+        if opt.workers <= 1 or len(tasks) <= 1:
             for c, s, a, b, size in tasks:
                 consume(c, *_detect_task(s, a, b, size, opt.detect))
         else:

@@ -1,0 +1,134 @@
+"""The whole reconstruction on synthetic four-camera captures at ~1 m, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from jcor.errors import InputFileError, JcorError
+from recon.formats import read_trajectory
+from recon.frames import Capture
+from recon.markerset import builtin_markerset, default_markerset
+from recon.pipeline import ReconOptions, reconstruct, write_result
+from tests.recon.synthetic import four_camera_rig, hand_motion, render_frames, write_capture
+
+OPT = ReconOptions(progress=False, workers=1)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    rig = four_camera_rig()
+    ms = default_markerset()
+    X = hand_motion(ms, 12)
+    return rig, ms, X, render_frames(rig, X, ms.diameters_mm)
+
+
+def test_four_camera_capture_accuracy(scene):
+    rig, ms, X, frames = scene
+    res = reconstruct(Capture.from_arrays(frames), rig, ms, OPT)
+    assert res.trajectory.markers == ms.markers
+    assert res.trajectory.positions.shape == (12, 7, 3)
+    err = np.linalg.norm(res.measured.positions - X, axis=-1)
+    assert np.isfinite(err).all()  # every marker in every frame
+    assert np.sqrt((err**2).mean()) <= 0.05
+    assert res.summary.unlabelled_points == 0 and res.summary.never_found == ()
+    assert all(m.measured == 1.0 for m in res.summary.markers)
+    assert np.nanmax(res.measured.residuals) < 0.05
+    assert res.n_views.min() >= 2
+
+
+def test_gaps_closed_by_rigid_fill_and_spline(scene):
+    rig, ms, X, frames = scene
+    tip, mcp3 = ms.index("TIP2"), ms.index("MCP3")
+    X2 = X.copy()
+    X2[4:7, tip] = np.nan  # hidden from every camera: spline
+    X2[2:9, mcp3] = np.nan  # hidden longer: rigid from MCP2, RWRA, RWRB
+    fr = render_frames(rig, X2, ms.diameters_mm)
+    res = reconstruct(
+        Capture.from_arrays(fr), rig, ms, ReconOptions(progress=False, workers=1, max_gap_frames=4)
+    )
+    s = {m.name: m for m in res.summary.markers}
+    assert s["MCP3"].filled_rigid == 7 and s["TIP2"].filled_spline == 3
+    assert res.trajectory.filled[2:9, mcp3].all() and res.trajectory.filled[4:7, tip].all()
+    assert res.trajectory.valid.all()
+    e_rigid = np.linalg.norm(res.trajectory.positions[2:9, mcp3] - X[2:9, mcp3], axis=-1)
+    assert e_rigid.max() < 0.05  # the hand markers really are rigid here
+    e_spline = np.linalg.norm(res.trajectory.positions[4:7, tip] - X[4:7, tip], axis=-1)
+    assert e_spline.max() < 2.0
+
+
+def test_folder_capture_outputs_and_corrupt_frame(scene, tmp_path):
+    rig, ms, X, frames = scene
+    cap = write_capture(tmp_path / "cap", frames)
+    (cap / "cam2" / "f0005.png").write_bytes(b"garbage")
+    res = reconstruct(cap, rig, ms, OPT)
+    assert [(s.camera, s.frame) for s in res.summary.skipped] == [("cam2", 5)]
+    assert res.n_views[5].max() == 3  # that frame from the other three cameras
+    assert np.sqrt(np.nanmean(np.sum((res.measured.positions - X) ** 2, axis=-1))) <= 0.05
+    out = write_result(
+        res, [tmp_path / "trial.c3d", tmp_path / "trial.trc", tmp_path / "trial.csv"]
+    )
+    assert {p.name for p in out} == {"trial.c3d", "trial.trc", "trial.csv", "trial.summary.json"}
+    back = read_trajectory(tmp_path / "trial.trc")
+    np.testing.assert_allclose(back.positions, res.trajectory.positions, atol=1e-5)
+    summary = json.loads((tmp_path / "trial.summary.json").read_text())
+    assert summary["skipped"][0]["camera"] == "cam2" and summary["n_frames"] == 12
+
+
+def test_image_size_mismatch(scene, tmp_path):
+    rig, ms, X, frames = scene
+    small = {k: [im[:240, :320] for im in v[:2]] for k, v in frames.items()}
+    cap = write_capture(tmp_path / "cap", small)
+    with pytest.raises(
+        InputFileError,
+        match=r"camera cam0: image .*f0000\.png is 320×240 px "
+        r"but the rig file says 640×480",
+    ):
+        reconstruct(cap, rig, ms, OPT)
+
+
+def test_rig_names_do_not_match_folders(scene, tmp_path):
+    rig, ms, X, frames = scene
+    renamed = {("left" if k == "cam0" else k): v[:2] for k, v in frames.items()}
+    cap = write_capture(tmp_path / "cap", renamed)
+    with pytest.raises(
+        InputFileError,
+        match=r"no folder or video for camera\(s\) cam0 of the "
+        r"rig; found: cam1, cam2, cam3, left",
+    ):
+        reconstruct(cap, rig, ms, OPT)
+
+
+def test_markers_never_found_are_named(scene):
+    rig, ms, X, frames = scene
+    four = builtin_markerset("right_hand_four_finger")
+    initial = {n: X[0, ms.index(n)] for n in ms.markers if n in four.markers}
+    with pytest.raises(JcorError, match="markers never found in 12 frames: .*TIP5"):
+        reconstruct(
+            Capture.from_arrays(frames),
+            rig,
+            four,
+            ReconOptions(progress=False, workers=1, initial_labels=initial),
+        )
+
+
+def test_parallel_threads_give_the_same_answer(scene):
+    rig, ms, X, frames = scene
+    a = reconstruct(Capture.from_arrays(frames), rig, ms, OPT)
+    b = reconstruct(
+        Capture.from_arrays(frames),
+        rig,
+        ms,
+        ReconOptions(progress=False, workers=2, chunk_frames=4),
+    )
+    np.testing.assert_array_equal(a.measured.positions, b.measured.positions)
+
+
+def test_process_pool_on_a_folder_capture(scene, tmp_path):
+    rig, ms, X, frames = scene
+    cap = write_capture(tmp_path / "cap", {k: v[:6] for k, v in frames.items()})
+    a = reconstruct(cap, rig, ms, OPT)
+    b = reconstruct(cap, rig, ms, ReconOptions(progress=False, workers=2, chunk_frames=3))
+    np.testing.assert_array_equal(a.measured.positions, b.measured.positions)
