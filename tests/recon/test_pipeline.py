@@ -40,7 +40,7 @@ def test_four_camera_capture_accuracy(scene):
 
 
 def test_gaps_closed_by_rigid_fill_and_spline(scene):
-    rig, ms, X, frames = scene
+    rig, ms, X, _frames = scene
     tip, mcp3 = ms.index("TIP2"), ms.index("MCP3")
     X2 = X.copy()
     X2[4:7, tip] = np.nan  # hidden from every camera: spline
@@ -78,7 +78,7 @@ def test_folder_capture_outputs_and_corrupt_frame(scene, tmp_path):
 
 
 def test_image_size_mismatch(scene, tmp_path):
-    rig, ms, X, frames = scene
+    rig, ms, _X, frames = scene
     small = {k: [im[:240, :320] for im in v[:2]] for k, v in frames.items()}
     cap = write_capture(tmp_path / "cap", small)
     with pytest.raises(
@@ -90,7 +90,7 @@ def test_image_size_mismatch(scene, tmp_path):
 
 
 def test_rig_names_do_not_match_folders(scene, tmp_path):
-    rig, ms, X, frames = scene
+    rig, ms, _X, frames = scene
     renamed = {("left" if k == "cam0" else k): v[:2] for k, v in frames.items()}
     cap = write_capture(tmp_path / "cap", renamed)
     with pytest.raises(
@@ -105,7 +105,7 @@ def test_markers_never_found_are_named(scene):
     rig, ms, X, frames = scene
     four = builtin_markerset("right_hand_four_finger")
     initial = {n: X[0, ms.index(n)] for n in ms.markers if n in four.markers}
-    with pytest.raises(JcorError, match="markers never found in 12 frames: .*TIP5"):
+    with pytest.raises(JcorError, match=r"markers never found in 12 frames: .*TIP5"):
         reconstruct(
             Capture.from_arrays(frames),
             rig,
@@ -115,7 +115,7 @@ def test_markers_never_found_are_named(scene):
 
 
 def test_parallel_threads_give_the_same_answer(scene):
-    rig, ms, X, frames = scene
+    rig, ms, _X, frames = scene
     a = reconstruct(Capture.from_arrays(frames), rig, ms, OPT)
     b = reconstruct(
         Capture.from_arrays(frames),
@@ -127,7 +127,7 @@ def test_parallel_threads_give_the_same_answer(scene):
 
 
 def test_process_pool_on_a_folder_capture(scene, tmp_path):
-    rig, ms, X, frames = scene
+    rig, ms, _X, frames = scene
     cap = write_capture(tmp_path / "cap", {k: v[:6] for k, v in frames.items()})
     a = reconstruct(cap, rig, ms, OPT)
     b = reconstruct(cap, rig, ms, ReconOptions(progress=False, workers=2, chunk_frames=3))
