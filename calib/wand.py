@@ -274,6 +274,8 @@ def _identify_rigid(pts: np.ndarray, wand: Wand, camera, tol_px: float) -> np.nd
     import cv2
 
     m = wand.n_markers
+    if pts.shape[0] > m + 3:
+        return None  # too much clutter to test every assignment
     obj = wand.points.reshape(-1, 1, 3)
     results = []
     for perm in itertools.permutations(range(pts.shape[0]), m):
