@@ -1,0 +1,129 @@
+"""``jcor reconstruct CAPTURE --rig rig.toml [--markers set.toml] -o trial.c3d``.
+
+Thin: argparse builds :class:`recon.pipeline.ReconOptions` and calls
+:func:`recon.pipeline.reconstruct`. Heavy imports happen inside :func:`run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("capture", help="capture folder: one image folder or video per camera")
+    parser.add_argument("--rig", required=True, help="rig file (TOML, anipose-compatible)")
+    parser.add_argument(
+        "--markers",
+        default=None,
+        help="marker-set TOML, or a built-in set: right_hand_7 (default), left_hand_7, "
+        "right_hand_four_finger",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        action="append",
+        required=True,
+        help="output trajectory (.c3d, .trc or .csv); repeat for several formats. A summary "
+        "<stem>.summary.json is written beside the first",
+    )
+    parser.add_argument(
+        "--strict", action="store_true", help="fail when cameras hold different numbers of frames"
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        help="frame rate in Hz (default: the video's, or 120 for images)",
+    )
+    parser.add_argument(
+        "--max-gap",
+        type=int,
+        default=10,
+        help="longest gap in frames filled by the cubic spline (default 10)",
+    )
+    parser.add_argument(
+        "--no-rigid-fill",
+        action="store_true",
+        help="do not fill hand markers from the other hand markers",
+    )
+    parser.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        help="blob threshold grey level (default: automatic per image)",
+    )
+    parser.add_argument("--workers", type=int, default=2, help="detection processes (default 2)")
+    parser.add_argument(
+        "--labels",
+        default=None,
+        help="TOML with a user-labelled frame: frame = N and a [positions] table of "
+        "MARKER = [x, y, z] in mm; overrides the automatic first-frame labelling",
+    )
+    parser.add_argument(
+        "--allow-missing-markers",
+        action="store_true",
+        help="write output even when some markers are never found",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _markerset(arg):
+    from pathlib import Path
+
+    from recon.markerset import BUILTIN_SETS, builtin_markerset, default_markerset, read_markerset
+
+    if arg is None:
+        return default_markerset()
+    if arg in BUILTIN_SETS:
+        return builtin_markerset(arg)
+    return read_markerset(Path(arg))
+
+
+def _labels(path):
+    import tomllib
+    from pathlib import Path
+
+    from jcor.errors import InputFileError
+
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise InputFileError(f"labels file {p}: not found") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise InputFileError(f"labels file {p}: not valid TOML ({exc})") from exc
+    pos = data.get("positions")
+    if not isinstance(pos, dict) or not pos:
+        raise InputFileError(f"labels file {p}: needs a [positions] table of MARKER = [x, y, z]")
+    for k, v in pos.items():
+        if not (isinstance(v, list) and len(v) == 3):
+            raise InputFileError(f"labels file {p}: positions.{k} must be [x, y, z] in mm")
+    return {k: [float(x) for x in v] for k, v in pos.items()}, int(data.get("frame", 0))
+
+
+def run(args: argparse.Namespace) -> int:
+    import logging
+
+    from recon.detect import DetectOptions
+    from recon.pipeline import ReconOptions, reconstruct, write_result
+
+    log = logging.getLogger("recon.cli")
+    initial, frame = (None, 0) if args.labels is None else _labels(args.labels)
+    options = ReconOptions(
+        detect=DetectOptions(threshold=args.threshold),
+        max_gap_frames=args.max_gap,
+        rigid_fill=not args.no_rigid_fill,
+        rate_hz=args.rate,
+        strict=args.strict,
+        workers=args.workers,
+        progress=not args.no_progress,
+        allow_missing_markers=args.allow_missing_markers,
+        initial_labels=initial,
+        initial_frame=frame,
+    )
+    result = reconstruct(args.capture, args.rig, _markerset(args.markers), options)
+    written = write_result(result, args.output)
+    print(result.summary.format())
+    for p in written:
+        log.info("wrote %s", p)
+    return 0

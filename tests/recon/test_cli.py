@@ -1,0 +1,62 @@
+"""``jcor reconstruct`` end to end on a small synthetic capture folder."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calib.rigfile import write_rig
+from jcor.cli import main
+from recon.formats import read_trajectory
+from recon.markerset import default_markerset
+from tests.recon.synthetic import four_camera_rig, hand_motion, render_frames, write_capture
+
+
+def test_cli_reconstruct(tmp_path, capsys):
+    rig = four_camera_rig()
+    ms = default_markerset()
+    X = hand_motion(ms, 5)
+    cap = write_capture(tmp_path / "cap", render_frames(rig, X, ms.diameters_mm))
+    write_rig(tmp_path / "rig.toml", rig)
+    out = tmp_path / "trial.c3d"
+    code = main(
+        [
+            "reconstruct",
+            str(cap),
+            "--rig",
+            str(tmp_path / "rig.toml"),
+            "-o",
+            str(out),
+            "-o",
+            str(tmp_path / "trial.csv"),
+            "--no-progress",
+            "--workers",
+            "1",
+        ]
+    )
+    assert code == 0
+    traj = read_trajectory(out)
+    assert set(traj.markers) == set(ms.markers)
+    got = np.stack([traj.positions[:, traj.markers.index(n)] for n in ms.markers], axis=1)
+    assert np.abs(got - X).max() < 0.05
+    assert "TIP2" in capsys.readouterr().out
+    assert (tmp_path / "trial.summary.json").is_file() and (tmp_path / "trial.csv").is_file()
+
+
+def test_cli_bad_input_is_one_line(tmp_path, capsys):
+    rig = four_camera_rig()
+    write_rig(tmp_path / "rig.toml", rig)
+    (tmp_path / "cap").mkdir()
+    code = main(
+        [
+            "reconstruct",
+            str(tmp_path / "cap"),
+            "--rig",
+            str(tmp_path / "rig.toml"),
+            "-o",
+            str(tmp_path / "t.c3d"),
+            "--no-progress",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 1 and "no folder or video for camera(s) cam0, cam1, cam2, cam3" in err
+    assert "Traceback" not in err and not (tmp_path / "t.c3d").exists()
