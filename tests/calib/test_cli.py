@@ -144,3 +144,65 @@ def test_intrinsics_file_sets_camera_names(capture, tmp_path, capsys):
     )
     assert code == 1
     assert "middle" in capsys.readouterr().err
+
+
+def _draw_markers(size, pixels, radius_px=4.0, ss=4):
+    """Bright anti-aliased discs on black (drawn at ``ss``× and averaged down)."""
+    w, h = size
+    big = np.zeros((h * ss, w * ss), np.uint8)
+    shift = 4
+    for x, y in pixels:
+        if np.isfinite(x):
+            cx, cy = (
+                round(((x + 0.5) * ss - 0.5) * 2**shift),
+                round(((y + 0.5) * ss - 0.5) * 2**shift),
+            )
+            cv2.circle(big, (cx, cy), round(radius_px * ss * 2**shift), 255, -1, cv2.LINE_AA, shift)
+    return cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
+
+
+def test_calibrate_wand_capture(tmp_path):
+    pytest.importorskip("recon.detect")
+    from dataclasses import replace
+
+    from calib.wand import builtin_wand_path, read_wand
+    from tests.calib.synthetic import ring_cameras, wand_observations
+
+    cams = [
+        replace(c, size=(640, 512), K=c.K * [[0.5, 1, 0.5], [1, 0.5, 0.5], [1, 1, 1]])
+        for c in ring_cameras(3)
+    ]
+    wand = read_wand(builtin_wand_path("linear3"))
+    obs = wand_observations(cams, wand.points, 30, np.random.default_rng(5), noise_px=0.0)
+    root = tmp_path / "wandcap"
+    for c, cam in enumerate(cams):
+        (root / cam.name).mkdir(parents=True)
+        for f in range(obs.shape[1]):
+            img = _draw_markers(cam.size, obs[c, f])
+            cv2.imwrite(str(root / cam.name / f"{f:04d}.png"), img)
+    intr = tmp_path / "intrinsics.toml"
+    write_rig(
+        intr, Rig(cameras=tuple(replace(c, cam_from_world=RigidTransform.identity()) for c in cams))
+    )
+    out = tmp_path / "rig.toml"
+    code = main(
+        [
+            "calibrate",
+            str(root),
+            "--wand",
+            "linear3",
+            "--intrinsics",
+            str(intr),
+            "-o",
+            str(out),
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    rig = read_rig(out)
+    for est, true in zip(rig, cams, strict=True):
+        d_est = np.linalg.norm(est.center_world - rig.cameras[0].center_world)
+        d_true = np.linalg.norm(true.center_world - cams[0].center_world)
+        assert d_est == pytest.approx(d_true, abs=2.0)
+    assert abs(rig.metadata.wand_length_error_mean_mm) < 0.5
+    assert rig.metadata.rms_px < 0.3
