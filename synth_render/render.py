@@ -185,6 +185,28 @@ def offscreen_renderer(width: int, height: int):
         ) from exc
 
 
+def _read_grey_framebuffer(renderer, scene, flags):
+    """Read only the red channel of pyrender's resolved framebuffer, ``(h, w)`` uint8.
+
+    Replaces ``pyrender.Renderer._read_main_framebuffer`` on the renderer this module owns:
+    pyrender's version also reads and linearises the depth buffer in numpy, which costs more
+    than the rendering itself at 1280×1024 and more; the images here are grey.
+    """
+    from OpenGL import GL
+
+    width, height = renderer._main_fb_dims[0], renderer._main_fb_dims[1]
+    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, renderer._main_fb_ms)
+    GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, renderer._main_fb)
+    GL.glBlitFramebuffer(
+        0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR
+    )
+    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, renderer._main_fb)
+    GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+    buf = GL.glReadPixels(0, 0, width, height, GL.GL_RED, GL.GL_UNSIGNED_BYTE)
+    grey = np.frombuffer(buf, dtype=np.uint8).reshape(height, width)
+    return grey[::-1], None
+
+
 def context_available() -> tuple[bool, str]:
     """Whether an offscreen context can be made, and why not (for test skips)."""
     try:
@@ -218,6 +240,12 @@ class RigRenderer:
         s = options.supersample
         w0, h0 = self.views[0].size
         self._renderer = offscreen_renderer(w0 * s, h0 * s)
+        inner = getattr(self._renderer, "_renderer", None)
+        self._grey_readback = hasattr(inner, "_read_main_framebuffer")
+        if self._grey_readback:
+            inner._read_main_framebuffer = lambda scene, flags: _read_grey_framebuffer(
+                inner, scene, flags
+            )
         bg = options.background_level
         self._scene = pyrender.Scene(bg_color=[bg, bg, bg, 1.0], ambient_light=[0.0, 0.0, 0.0])
         self._nodes = []
@@ -281,7 +309,8 @@ class RigRenderer:
                 self._renderer.viewport_width, self._renderer.viewport_height = w * s, h * s
             self._scene.main_camera_node = node
             color, _ = self._renderer.render(self._scene, flags=self._flags)
-            grey = color[..., 0].astype(np.float32) * np.float32(1.0 / 255.0)
+            grey = color if color.ndim == 2 else color[..., 0]
+            grey = grey.astype(np.float32) * np.float32(1.0 / 255.0)
             out.append(view.resample(grey))
         return out
 

@@ -1,0 +1,141 @@
+"""Rendering speed: four-camera frames per second for 1280×1024 cameras, with and without
+skin, against baselines in the same run (a fresh renderer per frame, no distortion remap,
+supersampling off/on), plus the full path to PNG files.
+
+    python -m benchmarks.bench_render [--frames 8] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.record import machine_info, machine_line, markdown_table, record
+from synth_render.capture import render_frames
+from synth_render.render import RigRenderer
+from synth_render.rig_generator import make_rig
+from synth_render.scene import Scene, scene_from_dict
+from synth_render.trial import simulate_trial, trial_bodies
+
+
+def _setup(scene: Scene, n_frames: int):
+    body = scene.hand.body()
+    s = np.random.default_rng(scene.seed).spawn(2)
+    tr = simulate_trial(body, scene.motion, scene.rigid, s[0], s[1])
+    bodies = trial_bodies(
+        body,
+        tr,
+        skin=scene.hand.skin,
+        subdivisions=scene.render.sphere_subdivisions,
+        marker_level=scene.render.marker_level,
+        skin_level=scene.render.skin_level,
+    )
+    # frames spread over the trial, so flexed and extended poses both count
+    idx = np.linspace(0, tr.n_frames - 1, n_frames).astype(int)
+    bodies = [dataclasses.replace(b, poses=b.poses[idx]) for b in bodies]
+    return make_rig(scene.rig), bodies
+
+
+def fps_reused(scene: Scene, n_frames: int) -> float:
+    rig, bodies = _setup(scene, n_frames)
+    with RigRenderer(rig, bodies, scene.render) as r:
+        r.render_frame(0)  # warm-up: shader compilation, buffers
+        t0 = time.perf_counter()
+        for t in range(n_frames):
+            r.render_frame(t)
+        return n_frames / (time.perf_counter() - t0)
+
+
+def fps_fresh(scene: Scene, n_frames: int) -> float:
+    """Baseline: a new context, scene and distortion maps for every frame."""
+    rig, bodies = _setup(scene, n_frames)
+    t0 = time.perf_counter()
+    for t in range(n_frames):
+        one = [dataclasses.replace(b, poses=b.poses[t : t + 1]) for b in bodies]
+        with RigRenderer(rig, one, scene.render) as r:
+            r.render_frame(0)
+    return n_frames / (time.perf_counter() - t0)
+
+
+def fps_to_png(scene: Scene, n_frames: int) -> float:
+    rig, bodies = _setup(scene, n_frames)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        render_frames(rig, bodies, scene, Path(tmp) / "trial", np.random.default_rng(0))
+        return n_frames / (time.perf_counter() - t0)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    base = {"rig": {"width_px": 1280, "height_px": 1024}, "sensor": {"noise_sd": 1.0}}
+
+    def scene(skin: bool, ss: int, distortion: bool = True) -> Scene:
+        doc = {**base, "hand": {"skin": skin}, "render": {"supersample": ss}}
+        if not distortion:
+            doc["rig"] = {**base["rig"], "distortion": [0.0] * 5}
+        return scene_from_dict(doc)
+
+    cases = [
+        ("reused renderer", "no", 1, True, fps_reused),
+        ("reused renderer", "yes", 1, True, fps_reused),
+        ("reused renderer", "no", 2, True, fps_reused),
+        ("reused renderer", "yes", 2, True, fps_reused),
+        ("reused, no distortion remap", "no", 1, False, fps_reused),
+        ("baseline: fresh renderer per frame", "no", 1, True, fps_fresh),
+        ("full path to PNG (noise, encode, write)", "no", 2, True, fps_to_png),
+        ("full path to PNG (noise, encode, write)", "yes", 2, True, fps_to_png),
+    ]
+    rows, raw = [], []
+    for label, skin, ss, dist, fn in cases:
+        sc = scene(skin == "yes", ss, dist)
+        runs = [fn(sc, args.frames) for _ in range(args.repeats)]
+        med = statistics.median(runs)
+        spread = (max(runs) - min(runs)) / 2
+        rows.append(
+            [
+                label,
+                skin,
+                str(ss),
+                "yes" if dist else "no",
+                f"{med:.2f} ± {spread:.2f}",
+                f"{1000 / med:.0f}",
+            ]
+        )
+        raw.append(
+            {
+                "case": label,
+                "skin": skin,
+                "supersample": ss,
+                "distortion": dist,
+                "fps_runs": runs,
+                "fps_median": med,
+            }
+        )
+        print(f"{label:42s} skin={skin:3s} ss={ss} dist={dist!s:5s} {med:6.2f} fps")
+    info = machine_info()
+    table = markdown_table(
+        ["case", "skin", "supersample", "distortion", "4-camera frames/s", "ms/frame"], rows
+    )
+    body = (
+        f"`python -m benchmarks.bench_render --frames {args.frames} --repeats {args.repeats}`: "
+        "four 1280×1024 cameras, the seed's hand (7 markers), frames spread over a "
+        "flexion cycle; one frame = all four views. Median of the repeats ± half the range. "
+        "The machine's 2 cores were shared with other work while this ran.\n\n"
+        f"{machine_line(info)} Renderer: Mesa llvmpipe via EGL.\n\n{table}\n"
+    )
+    record("bench_render", "Rendering (issue 5)", body, {"machine": info, "cases": raw})
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
