@@ -1,0 +1,38 @@
+"""``jcor demo``: the validation chain on the built-in demo scene, ending with the table."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from synth_render.validate_cli import add_common
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("jcor-demo"),
+        metavar="DIR",
+        help="output folder (default: ./jcor-demo)",
+    )
+    add_common(parser, trials=3)
+
+
+def run(args: argparse.Namespace) -> int:
+    from importlib import resources
+
+    from synth_render.scene import load_scene
+    from synth_render.validate_cli import run_and_report
+
+    source = resources.files("synth_render") / "scenes" / "demo.toml"
+    with resources.as_file(source) as path:
+        scene = load_scene(path)
+    print(
+        "jcor demo: rendering a four-camera capture, calibrating from its wand images, "
+        f"reconstructing {args.trials} trials and estimating their joint centres"
+    )
+    return run_and_report(
+        scene, "built-in demo scene (synth_render/scenes/demo.toml)", args.output, args
+    )

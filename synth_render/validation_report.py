@@ -1,0 +1,344 @@
+"""Writing a validation up: ``report.md``, ``validation.json`` and figures, all atomically.
+
+Every figure compares a stage with its truth; the tables say, per stage, whether the target
+was met, and where one was missed, which stage lost the accuracy.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from jcor.fileio import atomic_path, write_text_atomic
+from synth_render.validate import MODELS, Validation
+
+JOINTS = ("DIP", "PIP", "MCP")
+
+
+def _f(v, nd=3) -> str:
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{nd}f}"
+
+
+def _max_abs(values) -> float:
+    vals = [abs(v) for v in values if v is not None and math.isfinite(v)]
+    return max(vals) if vals else float("nan")
+
+
+def stage_summary(v: Validation) -> list[dict]:
+    """One row per stage: the figure, the target, met or missed."""
+    t = v.options.targets
+    rot = max(c.rotation_deg for c in v.cameras)
+    pos = max(c.position_mm for c in v.cameras)
+    rms3d = max(tr.marker_rms_mm for tr in v.trials)
+    rows = [
+        {"stage": "calibration: rotation", "value": rot, "unit": "°", "target": t.rotation_deg},
+        {"stage": "calibration: position", "value": pos, "unit": "mm", "target": t.position_mm},
+        {"stage": "3D markers: RMS", "value": rms3d, "unit": "mm", "target": t.marker_rms_mm},
+    ]
+    for model in MODELS:
+        d = _max_abs(e for tr in v.trials for e in tr.models[model].d_error_mm)
+        L = _max_abs(e for tr in v.trials for e in tr.models[model].L_error_mm)
+        target = model == "consistent"
+        rows.append(
+            {
+                "stage": f"joint centres ({model}): max |d| error",
+                "value": d,
+                "unit": "mm",
+                "target": t.d_mm if target else None,
+            }
+        )
+        rows.append(
+            {
+                "stage": f"joint centres ({model}): max |L| error",
+                "value": L,
+                "unit": "mm",
+                "target": t.L_mm if target else None,
+            }
+        )
+    for row in rows:
+        row["met"] = None if row["target"] is None else bool(row["value"] <= row["target"])
+    return rows
+
+
+def diagnosis(v: Validation) -> str:
+    """Which stage lost the accuracy, in one paragraph."""
+    rows = stage_summary(v)
+    missed = [r["stage"] for r in rows if r["met"] is False]
+    if not missed:
+        return "Every target is met."
+    est_only = _max_abs(
+        e for tr in v.trials for e in tr.models["consistent"].d_error_from_true_markers_mm
+    )
+    parts = [f"Missed: {', '.join(missed)}."]
+    if any(s.startswith("calibration") for s in missed):
+        parts.append(
+            "The calibration is the first stage to miss its target, so the 3D markers "
+            "and the joint centres inherit its error."
+        )
+    elif any(s.startswith("3D markers") for s in missed):
+        parts.append(
+            "The calibration meets its target, but the reconstruction does not: the "
+            "loss is in detection, matching or triangulation."
+        )
+    parts.append(
+        f"From the true marker tracks the consistent model's |d| error is "
+        f"{est_only:.4f} mm, so the estimator itself is not what loses the accuracy."
+        if est_only < v.options.targets.d_mm
+        else f"Even from the true marker tracks the |d| error is {est_only:.3f} mm: the "
+        "estimator itself misses (check the flexion range and the bounds)."
+    )
+    return " ".join(parts)
+
+
+def _table(header, rows) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def comparison_table(v: Validation, model: str = "consistent") -> str:
+    """The paper's Table 1 for one model, with the truth and the error, as plain text."""
+    head = f"{'':<12}" + "".join(
+        f"{c:>9}" for c in ("|d1|", "|d2|", "|d3|", "|L1|", "|L2|", "|L3|")
+    )
+    lines = [f"{model} model (mm)", head]
+    ests = []
+    for tr in v.trials:
+        m = tr.models[model]
+        vals = [np.nan if x is None else x for x in m.d_mm] + list(m.L_mm)
+        ests.append(vals)
+        lines.append(f"{tr.name:<12}" + "".join(f"{x:>9.3f}" for x in vals))
+    ests = np.array(ests)
+    truth = np.array(v.trials[0].true_d_mm + v.trials[0].true_L_mm)
+    mean = np.nanmean(ests, axis=0)
+    sd = np.nanstd(ests, axis=0, ddof=1) if len(ests) > 1 else np.full(6, np.nan)
+    for label, row in (
+        ("mean", mean),
+        ("sd", sd),
+        ("truth", truth),
+        ("mean − truth", mean - truth),
+    ):
+        lines.append(f"{label:<12}" + "".join(f"{x:>9.3f}" for x in row))
+    return "\n".join(lines)
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def pipeline_figure(v: Validation, path: Path) -> Path:
+    """Error along the pipeline: calibration, 3D markers, joint centres (per model)."""
+    plt = _figure()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), dpi=110)
+    ax = axes[0]
+    x = np.arange(len(v.cameras))
+    ax.bar(x - 0.2, [c.rotation_deg for c in v.cameras], 0.4, label="rotation (°)")
+    ax.bar(x + 0.2, [c.position_mm for c in v.cameras], 0.4, label="position (mm)")
+    ax.axhline(v.options.targets.rotation_deg, color="C0", ls=":", lw=1)
+    ax.axhline(v.options.targets.position_mm, color="C1", ls=":", lw=1)
+    ax.set_xticks(x, [c.name for c in v.cameras])
+    ax.set_title("1. calibration vs true rig", fontsize=9)
+    ax.legend(fontsize=7)
+    ax = axes[1]
+    names = [m.name for m in v.trials[0].markers]
+    rms = np.array([[m.rms_mm for m in tr.markers] for tr in v.trials])
+    ax.bar(np.arange(len(names)), np.nanmean(rms, axis=0), yerr=np.nanstd(rms, axis=0))
+    ax.axhline(v.options.targets.marker_rms_mm, color="k", ls=":", lw=1, label="target")
+    ax.set_xticks(np.arange(len(names)), names, rotation=45, fontsize=7)
+    ax.set_ylabel("RMS error (mm)")
+    ax.set_title("2. 3D markers vs truth (mean over trials)", fontsize=9)
+    ax.legend(fontsize=7)
+    ax = axes[2]
+    width = 0.38
+    for j, model in enumerate(MODELS):
+        c = np.array([tr.models[model].centre_rms_mm for tr in v.trials])
+        ax.bar(np.arange(3) + (j - 0.5) * width, np.nanmean(c, axis=0), width, label=model)
+    ax.set_xticks(np.arange(3), JOINTS)
+    ax.set_ylabel("joint-centre RMS error (mm)")
+    ax.set_title("3. joint centres vs truth, in {w}", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return path
+
+
+def to_dict(v: Validation) -> dict:
+    """validation.json."""
+
+    def clean(o):
+        if isinstance(o, float):
+            return o if math.isfinite(o) else None
+        if isinstance(o, dict):
+            return {k: clean(x) for k, x in o.items()}
+        if isinstance(o, list | tuple):
+            return [clean(x) for x in o]
+        if isinstance(o, np.generic):
+            return clean(o.item())
+        return o
+
+    return clean(
+        {
+            "scene": v.scene_source,
+            "n_trials": v.options.n_trials,
+            "calibration": {
+                "method": v.calibration_method,
+                "rms_px": v.calibration_rms_px,
+                "wand_length_error_mm": list(v.wand_length_error_mm)
+                if v.wand_length_error_mm
+                else None,
+                "scale_error_pct": 100 * (v.alignment.scale - 1),
+                "cameras": [asdict(c) for c in v.cameras],
+            },
+            "trials": [
+                {
+                    "name": tr.name,
+                    "n_frames": tr.n_frames,
+                    "marker_rms_mm": tr.marker_rms_mm,
+                    "marker_max_mm": tr.marker_max_mm,
+                    "missing_samples": tr.missing_samples,
+                    "markers": [asdict(m) for m in tr.markers],
+                    "true_d_mm": tr.true_d_mm,
+                    "true_L_mm": tr.true_L_mm,
+                    "models": {k: asdict(m) for k, m in tr.models.items()},
+                }
+                for tr in v.trials
+            ],
+            "stages": stage_summary(v),
+            "diagnosis": diagnosis(v),
+            "timings_s": v.timings_s,
+        }
+    )
+
+
+def write_report(v: Validation) -> list[Path]:
+    """Write report.md, validation.json and the figures into ``v.out_dir``."""
+    from estimate.plots import plot_wrist_frame_trial
+
+    out = v.out_dir
+    figs = out / "figures"
+    written = [pipeline_figure(v, figs / "pipeline_errors.png")]
+    for k, (markers_wrist, true_c) in enumerate(v.truths):
+        for model in MODELS:
+            r = v.results[model][k]
+            written.append(
+                plot_wrist_frame_trial(
+                    r, markers_wrist, figs / f"{r.name}_{model}_fig3.png", true_centres_wrist=true_c
+                )
+            )
+    stages = stage_summary(v)
+    cams = _table(
+        ["camera", "rotation (°)", "position (mm)", "focal (%)"],
+        [[c.name, _f(c.rotation_deg), _f(c.position_mm, 2), _f(c.focal_pct)] for c in v.cameras],
+    )
+    markers = _table(
+        ["trial", "RMS (mm)", "max (mm)", "empty samples"],
+        [
+            [tr.name, _f(tr.marker_rms_mm), _f(tr.marker_max_mm), tr.missing_samples]
+            for tr in v.trials
+        ],
+    )
+    per_marker = _table(
+        ["marker", "RMS (mm), mean over trials", "coverage", "measured"],
+        [
+            [
+                m.name,
+                _f(np.nanmean([tr.markers[i].rms_mm for tr in v.trials])),
+                f"{np.mean([tr.markers[i].coverage for tr in v.trials]):.1%}",
+                f"{np.mean([tr.markers[i].measured for tr in v.trials]):.1%}",
+            ]
+            for i, m in enumerate(v.trials[0].markers)
+        ],
+    )
+    centres = _table(
+        ["model", "DIP (mm)", "PIP (mm)", "MCP (mm)"],
+        [
+            [model]
+            + [
+                _f(x)
+                for x in np.nanmean([tr.models[model].centre_rms_mm for tr in v.trials], axis=0)
+            ]
+            for model in MODELS
+        ],
+    )
+    stage_rows = [
+        [
+            r["stage"],
+            f"{_f(r['value'])} {r['unit']}",
+            "—" if r["target"] is None else f"≤ {r['target']:g} {r['unit']}",
+            {True: "met", False: "**missed**", None: "reported"}[r["met"]],
+        ]
+        for r in stages
+    ]
+    wand = ""
+    if v.wand_length_error_mm:
+        wand = (
+            f" Wand length error {v.wand_length_error_mm[0]:+.3f} ± "
+            f"{v.wand_length_error_mm[1]:.3f} mm."
+        )
+    text = f"""# Validation: {v.scene_source}
+
+{v.options.n_trials} trials; calibration from the rendered images ({v.calibration_method}),
+never from the true rig.
+
+## Verdict
+
+{_table(["stage", "result", "target", ""], stage_rows)}
+
+{diagnosis(v)}
+
+![errors along the pipeline](figures/pipeline_errors.png)
+
+## 1. Calibration
+
+Reprojection RMS {v.calibration_rms_px:.3f} px.{wand} Scale error after aligning the gauge
+{100 * (v.alignment.scale - 1):+.3f} %. Per camera, after a rigid alignment of the calibrated
+world frame onto the true one:
+
+{cams}
+
+## 2. 3D markers
+
+{markers}
+
+{per_marker}
+
+## 3. Joint centres
+
+The paper's Table 1 for each model, with the truth. The `paper` model's error is its bias
+(MATH.md), shown here, not hidden.
+
+```
+{comparison_table(v, "consistent")}
+
+{comparison_table(v, "paper")}
+```
+
+Joint-centre position error over time (RMS over frames, mean over trials, in the wrist frame):
+
+{centres}
+
+Fig. 3 of the paper for each trial, with the true (dashed) and the estimated centres:
+{chr(10).join(f"![{p.stem}](figures/{p.name})" for p in written[1:])}
+
+## Timings
+
+{_table(["stage", "s"], [[k, f"{s:.1f}"] for k, s in v.timings_s.items()])}
+"""
+    written.append(write_text_atomic(out / "report.md", text))
+    written.append(
+        write_text_atomic(
+            out / "validation.json", json.dumps(to_dict(v), indent=2, allow_nan=False) + "\n"
+        )
+    )
+    return written
