@@ -26,8 +26,9 @@ AXIS_POINT_MM = 500.0  # how far along each optical axis the second alignment po
 
 @dataclass(frozen=True)
 class RigAlignment:
-    """``true_from_est`` maps the calibrated world into the true one (rigid); ``scale`` is the
-    similarity fit's scale (1 for a perfect scale)."""
+    """``true_from_est`` maps the calibrated world into the true one (rigid, from the camera
+    centres and points along the optical axes); ``scale`` is the similarity fit's scale of the
+    camera centres alone (1 for a perfect scale)."""
 
     true_from_est: RigidTransform
     scale: float
@@ -47,7 +48,7 @@ def align_rigs(estimated: Rig, true: Rig) -> RigAlignment:
     est = Rig(cameras=tuple(estimated.camera(n) for n in true.names), metadata=estimated.metadata)
     src, dst = _anchor_points(est), _anchor_points(true)
     _, rigid = fit_similarity(src, dst, with_scale=False)
-    scale, _ = fit_similarity(src, dst, with_scale=True)
+    scale, _ = fit_similarity(src[::2], dst[::2], with_scale=True)  # the camera centres
     return RigAlignment(rigid, scale)
 
 
