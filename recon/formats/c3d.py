@@ -44,6 +44,42 @@ def _labels(point_params: dict, n_points: int) -> list[str]:
     return [label.strip() for label in labels[:n_points]]
 
 
+def _announced_frames(path: pathlib.Path) -> int | None:
+    """Check the raw C3D header and return the frame count it announces (None: unknown).
+
+    ezc3d quietly shortens a file truncated inside the frame data to the frames it could read
+    (and rewrites its header to match), and can hang on one truncated inside the parameter
+    section, so both are checked here first. Words 4 and 5 of the header hold the first and
+    last frame and word 9 the first block of frame data, in the byte order of the processor
+    type stored in the parameter section (84 Intel, 85 DEC, 86 MIPS).
+
+    Raises
+    ------
+    InputFileError
+        When the file is not a C3D file or ends before its frame data starts.
+    """
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        header = f.read(512)
+        if len(header) < 512 or header[1] != 0x50:
+            raise InputFileError(
+                f"{path}: not a C3D file (its first 512 bytes are not a C3D header)"
+            )
+        f.seek(max(header[0] - 1, 0) * 512 + 3)
+        processor = f.read(1)
+    order = ">" if processor == bytes([86]) else "<"
+    words = np.frombuffer(header[:18], dtype=f"{order}u2")  # header words 1..9
+    first, last, data_start = words[3], words[4], words[8]
+    if size < (int(data_start) - 1) * 512 or not processor:
+        raise InputFileError(
+            f"{path}: truncated: the file ends at byte {size}, before its frame data (which "
+            f"starts at byte {(int(data_start) - 1) * 512})"
+        )
+    if last == 0xFFFF:  # long files keep the true count in TRIAL:ACTUAL_END_FIELD
+        return None
+    return int(last) - int(first) + 1
+
+
 def read_c3d(
     path: str | pathlib.Path,
     *,
@@ -66,6 +102,7 @@ def read_c3d(
         Requested markers absent from the file.
     """
     path = existing_file(path)
+    expected_frames = _announced_frames(path)
     ezc3d = _ezc3d()
     try:
         c3d = ezc3d.c3d(str(path), extract_forceplat_data=False)
@@ -75,8 +112,7 @@ def read_c3d(
     point_params = c3d["parameters"]["POINT"]
     points = np.asarray(c3d["data"]["points"], dtype=np.float64)  # (4, M, T)
     n_points = points.shape[1]
-    expected_frames = header["last_frame"] - header["first_frame"] + 1
-    if n_points and points.shape[2] != expected_frames:
+    if n_points and expected_frames is not None and points.shape[2] != expected_frames:
         raise InputFileError(
             f"{path}: truncated: the header announces {expected_frames} frames but "
             f"{points.shape[2]} were read"
@@ -86,6 +122,8 @@ def read_c3d(
     rate_hz = float(header["frame_rate"])
     if "RATE" in point_params and len(point_params["RATE"]["value"]):
         rate_hz = float(point_params["RATE"]["value"][0])
+    # the rate is stored as float32: take the shortest decimal that it stands for (59.94)
+    rate_hz = float(str(np.float32(rate_hz)))
     if "UNITS" in point_params and len(point_params["UNITS"]["value"]):
         units = str(point_params["UNITS"]["value"][0])
     else:
