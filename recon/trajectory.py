@@ -74,6 +74,8 @@ class Trajectory:
         The file the trajectory was read from.
     first_frame : int
         Number of the first frame, as the file counts frames (C3D, Vicon and TRC count from 1).
+    n_cameras : (T, M) int or None
+        Number of cameras that contributed to each sample (>= 0); 0 in gaps.
     """
 
     markers: tuple[str, ...]
@@ -83,6 +85,7 @@ class Trajectory:
     filled: np.ndarray | None = None
     source: pathlib.Path | None = None
     first_frame: int = 1
+    n_cameras: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         markers = tuple(self.markers)
@@ -128,6 +131,15 @@ class Trajectory:
             if filled.dtype != np.bool_:
                 raise ValueError(f"filled: expected a bool array, got dtype {filled.dtype}")
             object.__setattr__(self, "filled", _read_only(np.array(filled, copy=True)))
+        if self.n_cameras is not None:
+            n_cameras = check_shape(
+                "n_cameras", self.n_cameras, (n_frames, len(markers)), dtype=None
+            )
+            if not np.issubdtype(n_cameras.dtype, np.integer) or (n_cameras < 0).any():
+                raise ValueError("n_cameras: expected non-negative integers")
+            n_cameras = np.array(n_cameras, dtype=np.int64, copy=True)
+            n_cameras[gap] = 0
+            object.__setattr__(self, "n_cameras", _read_only(n_cameras))
         if self.source is not None:
             object.__setattr__(self, "source", pathlib.Path(self.source))
         if isinstance(self.first_frame, bool) or not isinstance(self.first_frame, int | np.integer):
@@ -190,6 +202,7 @@ class Trajectory:
             positions=self.positions[:, index],
             residuals=None if self.residuals is None else self.residuals[:, index],
             filled=None if self.filled is None else self.filled[:, index],
+            n_cameras=None if self.n_cameras is None else self.n_cameras[:, index],
         )
 
     def replace(self, **changes) -> Trajectory:

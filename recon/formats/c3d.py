@@ -4,7 +4,9 @@ C3D keeps a fourth value per point sample: the residual (here: the reconstructio
 per-sample quality, e.g. reprojection RMS in px), with -1 meaning "no point" (a gap). Points
 are stored as float32. Residuals are stored as an 8-bit count of ``|POINT:SCALE|``; the
 writer picks the scale so that the largest residual fits (255 steps), so residuals round-trip
-to within half a step. Camera masks are written empty.
+to within half a step. The number of contributing cameras (``Trajectory.n_cameras``) is
+written as that many low bits of the 7-bit C3D camera mask (so at most 7), and read back as
+the number of bits set.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ logger = logging.getLogger(__name__)
 
 #: Residual steps of the 8-bit C3D residual field.
 RESIDUAL_STEPS = 255
+#: Cameras the C3D camera mask can name.
+MASK_CAMERAS = 7
 
 
 def _ezc3d():
@@ -137,6 +141,8 @@ def read_c3d(
     residuals[gap | np.isnan(positions[..., 0])] = np.nan
     if not np.any(residuals[~np.isnan(residuals)]):
         residuals = None
+    masks = np.asarray(c3d["data"]["meta_points"]["camera_masks"], dtype=bool)  # (7, M, T)
+    n_cameras = masks.sum(axis=0).T.astype(np.int64) if masks.any() else None
     return make_trajectory(
         path,
         _labels(point_params, n_points),
@@ -144,6 +150,7 @@ def read_c3d(
         rate_hz=rate_hz,
         first_frame=int(header["first_frame"]) + 1,
         residuals=residuals,
+        n_cameras=n_cameras,
         requested=markers,
     )
 
@@ -162,11 +169,17 @@ def residual_scale(residuals: np.ndarray | None) -> float:
 def write_c3d(path: str | pathlib.Path, traj: Trajectory) -> pathlib.Path:
     """Write ``traj`` as a C3D file (float32 points in mm, residuals), atomically.
 
-    Gaps are written as the C3D gap convention (residual -1). Residuals must be >= 0.
+    Gaps are written as the C3D gap convention (residual -1). Residuals must be >= 0, and
+    ``n_cameras`` at most 7 (the C3D camera mask has 7 bits).
     """
     path = pathlib.Path(path)
     if traj.residuals is not None and (traj.residuals < 0).any():
         raise ValueError("residuals: C3D residuals must be >= 0 (negative means a gap)")
+    if traj.n_cameras is not None and (traj.n_cameras > MASK_CAMERAS).any():
+        raise ValueError(
+            f"n_cameras: the C3D camera mask holds at most {MASK_CAMERAS} cameras, got "
+            f"{int(traj.n_cameras.max())}"
+        )
     ezc3d = _ezc3d()
     n_frames, n_markers = traj.n_frames, traj.n_markers
     c3d = ezc3d.c3d()
@@ -190,10 +203,10 @@ def write_c3d(path: str | pathlib.Path, traj: Trajectory) -> pathlib.Path:
         residuals = (np.minimum(counts, RESIDUAL_STEPS) + 0.5) * step
     residuals[gap] = -1.0
     c3d["data"]["points"] = points
-    c3d["data"]["meta_points"] = {
-        "residuals": residuals.T[np.newaxis],
-        "camera_masks": np.zeros((7, n_markers, n_frames), dtype=bool),
-    }
+    masks = np.zeros((MASK_CAMERAS, n_markers, n_frames), dtype=bool)
+    if traj.n_cameras is not None:
+        masks = np.arange(MASK_CAMERAS)[:, None, None] < traj.n_cameras.T[None]
+    c3d["data"]["meta_points"] = {"residuals": residuals.T[np.newaxis], "camera_masks": masks}
     with atomic_path(path) as tmp:
         c3d.write(str(tmp))
     return path

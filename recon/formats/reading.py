@@ -41,6 +41,7 @@ def make_trajectory(
     rate_hz: float,
     first_frame: int,
     residuals: np.ndarray | None = None,
+    n_cameras: np.ndarray | None = None,
     requested: Sequence[str] | None = None,
 ) -> Trajectory:
     """Build the trajectory read from ``path``, restricted to ``requested`` markers if given.
@@ -67,6 +68,7 @@ def make_trajectory(
         positions=positions,
         rate_hz=rate_hz,
         residuals=residuals,
+        n_cameras=n_cameras,
         source=path,
         first_frame=first_frame,
     )

@@ -548,3 +548,19 @@ def test_failed_write_leaves_existing_file_untouched(tmp_path, rng, suffix):
         write_trajectory(path, bad)
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"t{suffix}"]
+
+
+def test_c3d_keeps_camera_counts(tmp_path, rng):
+    traj = random_trajectory(rng)
+    counts = rng.integers(2, 5, size=(traj.n_frames, traj.n_markers))
+    traj = traj.replace(n_cameras=counts)
+    back = read_trajectory(write_trajectory(tmp_path / "t.c3d", traj))
+    np.testing.assert_array_equal(back.n_cameras, np.where(traj.valid, counts, 0))
+    assert (
+        read_trajectory(
+            write_trajectory(tmp_path / "n.c3d", traj.replace(n_cameras=None))
+        ).n_cameras
+        is None
+    )
+    with pytest.raises(ValueError, match="at most 7 cameras, got 8"):
+        write_trajectory(tmp_path / "x.c3d", traj.replace(n_cameras=np.full_like(counts, 8)))

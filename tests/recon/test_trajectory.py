@@ -103,3 +103,15 @@ def test_replace_validates_again():
         traj.replace(rate_hz=0)
     with pytest.raises(ValueError, match="first_frame"):
         traj.replace(first_frame=1.5)
+
+
+def test_camera_counts_follow_selection_and_are_zero_in_gaps():
+    positions = np.ones((3, 2, 3))
+    positions[1, 1] = np.nan
+    traj = Trajectory(
+        markers=("A", "B"), positions=positions, rate_hz=10, n_cameras=np.full((3, 2), 3)
+    )
+    np.testing.assert_array_equal(traj.n_cameras[:, 1], [3, 0, 3])
+    np.testing.assert_array_equal(traj.select(["B"]).n_cameras[:, 0], [3, 0, 3])
+    with pytest.raises(ValueError, match="n_cameras: expected non-negative integers"):
+        traj.replace(n_cameras=np.full((3, 2), -1))
