@@ -163,7 +163,7 @@ def residual_scale(residuals: np.ndarray | None) -> float:
     if largest <= 0:
         return 1.0
     # float32 as stored; nudged up so that largest / step <= 255 holds after rounding
-    return float(np.float32(largest / RESIDUAL_STEPS * (1 + 1e-6)))
+    return float(np.float32(max(largest / RESIDUAL_STEPS * (1 + 1e-6), 1e-6)))
 
 
 def write_c3d(path: str | pathlib.Path, traj: Trajectory) -> pathlib.Path:
