@@ -53,6 +53,13 @@ class CalibrationOptions:
         Frame whose target pose defines the world; None = the frame most cameras saw.
     up : UpAxis
         Y or Z up for a target origin.
+    reject_outliers : bool
+        Drop outlier corners in the single-camera intrinsics (see
+        :func:`calib.intrinsics.calibrate_intrinsics`), and, after a first bundle adjustment,
+        observations whose residual exceeds ``outlier_px``, then refine again (mislabelled
+        wand markers, corners refined onto the wrong spot).
+    outlier_px : float or None
+        The threshold, px; None = max(1 px, 6 × the median residual).
     """
 
     model: DistortionModel = DistortionModel.OPENCV
@@ -61,8 +68,12 @@ class CalibrationOptions:
     origin: WorldFrame = WorldFrame.FIRST_CAMERA
     origin_frame: int | None = None
     up: UpAxis = UpAxis.Z
+    reject_outliers: bool = True
+    outlier_px: float | None = None
 
     def __post_init__(self) -> None:
+        if self.outlier_px is not None and not self.outlier_px > 0:
+            raise ValueError(f"outlier_px: must be > 0 or None, got {self.outlier_px}")
         object.__setattr__(self, "model", DistortionModel(self.model))
         object.__setattr__(self, "origin", WorldFrame(self.origin))
         object.__setattr__(self, "up", UpAxis(self.up))
@@ -100,6 +111,8 @@ class CalibrationResult:
         Single-camera board calibrations (None for given intrinsics).
     wand_length_errors_mm : (K,) float or None
         Every triangulated inter-marker distance minus its true value (wand).
+    n_rejected : int
+        Observations dropped as outliers (their residuals stay NaN in ``residuals_px``).
     converged : bool
     iterations : int
     initial_cost, final_cost : float
@@ -112,6 +125,7 @@ class CalibrationResult:
     residuals_px: np.ndarray
     intrinsics: tuple[IntrinsicsResult | None, ...]
     wand_length_errors_mm: np.ndarray | None
+    n_rejected: int
     converged: bool
     iterations: int
     initial_cost: float
@@ -132,6 +146,27 @@ def _as_cameras(intrinsics, names: Sequence[str] | None = None) -> list[Camera]:
     return cams
 
 
+def _refine(posed, points, obs, poses, opts: CalibrationOptions):
+    """Bundle adjustment, then (optionally) once more without the outlying observations."""
+    ba = bundle_adjust(posed, points, obs, poses, opts.bundle)
+    if not opts.reject_outliers:
+        return ba, obs, 0
+    err = np.linalg.norm(ba.residuals_px, axis=-1)
+    finite = err[np.isfinite(err)]
+    if finite.size == 0:
+        return ba, obs, 0
+    limit = opts.outlier_px or max(1.0, 6.0 * float(np.median(finite)))
+    bad = np.isfinite(err) & (err > limit)
+    n_bad = int(bad.sum())
+    if n_bad == 0:
+        return ba, obs, 0
+    log.info("dropping %d observations with residuals above %.2f px", n_bad, limit)
+    kept = np.where(bad[..., None], np.nan, obs)
+    posed = list(ba.cameras)
+    ba = bundle_adjust(posed, points, kept, ba.ref_from_target, opts.bundle)
+    return ba, kept, n_bad
+
+
 def _finish(
     *,
     names: Sequence[str],
@@ -142,6 +177,7 @@ def _finish(
     method: str,
     intrinsics: tuple[IntrinsicsResult | None, ...],
     wand: Wand | None,
+    n_rejected: int,
 ) -> CalibrationResult:
     counts = np.isfinite(observations).all(axis=-1).sum(axis=(0, 2))
     origin = options.origin
@@ -206,6 +242,7 @@ def _finish(
         residuals_px=ba.residuals_px,
         intrinsics=intrinsics,
         wand_length_errors_mm=wand_errors,
+        n_rejected=n_rejected,
         converged=ba.converged,
         iterations=ba.iterations,
         initial_cost=ba.initial_cost,
@@ -255,19 +292,28 @@ def calibrate_board(
     if intrinsics is None:
         results = tuple(
             calibrate_intrinsics(
-                name, pts, obs[c], image_sizes[c], model=opts.model, fix_k3=opts.fix_k3
+                name,
+                pts,
+                obs[c],
+                image_sizes[c],
+                model=opts.model,
+                fix_k3=opts.fix_k3,
+                reject_outliers=opts.reject_outliers,
             )
             for c, name in enumerate(names)
         )
         cams = [r.camera for r in results]
         known = [list(r.cam_from_board) for r in results]
+        # Corners rejected as outliers by the intrinsics stay out of the bundle adjustment.
+        inliers = np.stack([r.inliers for r in results])
+        obs = np.where(inliers[..., None], obs, np.nan)
     else:
         results = (None,) * len(names)
         cams = _as_cameras(intrinsics, names)
         known = None
     cam_from_ref, ref_from_board = initial_from_board(cams, pts, obs, known)
     posed = [replace(c, cam_from_world=T) for c, T in zip(cams, cam_from_ref, strict=True)]
-    ba = bundle_adjust(posed, pts, obs, ref_from_board, opts.bundle)
+    ba, obs, n_bad = _refine(posed, pts, obs, ref_from_board, opts)
     log.info("board bundle adjustment: RMS %.3f px, %d iterations", ba.rms_px, ba.iterations)
     return _finish(
         names=names,
@@ -278,6 +324,7 @@ def calibrate_board(
         method=f"board {board.spec}",
         intrinsics=results,
         wand=None,
+        n_rejected=n_bad,
     )
 
 
@@ -323,7 +370,7 @@ def calibrate_wand(
     obs = np.where(full[..., None, None], obs, np.nan)
     cam_from_ref, ref_from_wand = initial_from_wand(cams, wand.points, obs)
     posed = [replace(c, cam_from_world=T) for c, T in zip(cams, cam_from_ref, strict=True)]
-    ba = bundle_adjust(posed, wand.points, obs, ref_from_wand, opts.bundle)
+    ba, obs, n_bad = _refine(posed, wand.points, obs, ref_from_wand, opts)
     log.info("wand bundle adjustment: RMS %.3f px, %d iterations", ba.rms_px, ba.iterations)
     return _finish(
         names=names,
@@ -334,6 +381,7 @@ def calibrate_wand(
         method=f"wand {wand.name}",
         intrinsics=(None,) * len(cams),
         wand=wand,
+        n_rejected=n_bad,
     )
 
 

@@ -94,11 +94,32 @@ def _camera_names(capture_root, intrinsics_rig) -> list[str]:
     return sorted(names)
 
 
-def _read_detections(capture, detect, every: int, progress: bool):
-    """Run ``detect(camera_index, image) -> array`` on every used frame.
+def read_detections(capture, detect, every: int = 1, progress: bool = True):
+    """Run ``detect(camera_index, image) -> array`` on every used frame of a capture.
 
-    Returns the per-camera lists of detections, the image size per camera and the skipped
-    frames.
+    Parameters
+    ----------
+    capture : recon.frames.Capture
+    detect : callable (int, image) -> array
+        E.g. ``lambda c, img: board.detect(img)`` or ``detect_blobs(img).centroids``.
+    every : int
+        Use every N-th frame.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    detections : list (C) of list (F') of array or None
+        None for frames that could not be read.
+    sizes : list (C) of (int, int)
+        Image (width, height) per camera.
+    skipped : list of recon.frames.SkippedFrame
+
+    Raises
+    ------
+    InputFileError
+        When the frames of one camera differ in size (naming the camera and the frame), or a
+        camera has no readable frame.
     """
     import logging
 
@@ -145,6 +166,9 @@ def _read_detections(capture, detect, every: int, progress: bool):
     return out, sizes, skipped
 
 
+_read_detections = read_detections  # the name synth_render.validate imports
+
+
 def run(args: argparse.Namespace) -> int:
     import logging
     from pathlib import Path
@@ -183,9 +207,7 @@ def run(args: argparse.Namespace) -> int:
             board = Board.parse(args.board)
         except ValueError as exc:
             raise JcorError(f"--board: {exc}") from None
-        dets, sizes, _ = _read_detections(
-            capture, lambda c, img: board.detect(img), every, progress
-        )
+        dets, sizes, _ = read_detections(capture, lambda c, img: board.detect(img), every, progress)
         nan = np.full((board.n_corners, 2), np.nan)
         obs = np.array([[nan if d is None else d for d in per] for per in dets])
         options = CalibrationOptions(
@@ -208,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
             raise JcorError(
                 f"wand detection needs recon.detect.detect_blobs, which this build lacks ({exc})"
             ) from None
-        dets, sizes, _ = _read_detections(
+        dets, sizes, _ = read_detections(
             capture, lambda c, img: detect_blobs(img).centroids, every, progress
         )
         for c, cam in enumerate(intrinsics.cameras):

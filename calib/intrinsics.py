@@ -34,6 +34,11 @@ class IntrinsicsResult:
         The board pose per used view.
     per_view_rms_px : (F,) float
         NaN for views not used.
+    inliers : (F, N) bool
+        Corners that entered the final calibration: observed, in a used view, and not
+        rejected as outliers.
+    n_rejected : int
+        Corners rejected as outliers (see :func:`calibrate_intrinsics`).
     """
 
     camera: Camera
@@ -41,6 +46,8 @@ class IntrinsicsResult:
     used: np.ndarray
     cam_from_board: tuple[RigidTransform | None, ...]
     per_view_rms_px: np.ndarray
+    inliers: np.ndarray
+    n_rejected: int = 0
 
 
 def usable_view(object_points: np.ndarray, pixels: np.ndarray) -> bool:
@@ -61,8 +68,16 @@ def calibrate_intrinsics(
     *,
     model: DistortionModel = DistortionModel.OPENCV,
     fix_k3: bool = False,
+    reject_outliers: bool = True,
+    max_rounds: int = 3,
 ) -> IntrinsicsResult:
-    """``cv2.calibrateCamera`` on the usable views of one camera.
+    """``cv2.calibrateCamera`` on the usable views of one camera, rejecting outlier corners.
+
+    Corner detectors occasionally refine a corner onto the wrong spot, typically in steeply
+    foreshortened views, by one to several pixels. A single such corner biases the
+    principal point and the distortion. After each calibration, corners whose reprojection
+    error exceeds ``max(0.5 px, 4 × median error)`` are dropped and the camera is calibrated
+    again (at most ``max_rounds`` times); views left with too few corners drop out.
 
     Parameters
     ----------
@@ -78,6 +93,10 @@ def calibrate_intrinsics(
         ``opencv`` (5 coefficients) or ``rational`` (8).
     fix_k3 : bool
         Hold k3 at 0 (for narrow lenses; lets the bundle adjustment refine distortion).
+    reject_outliers : bool
+        Drop outlier corners and recalibrate (see above).
+    max_rounds : int
+        Recalibrations at most.
 
     Raises
     ------
@@ -95,17 +114,6 @@ def calibrate_intrinsics(
             "calibrate with the opencv or rational model, or give --intrinsics"
         )
     used = np.array([usable_view(pts, v) for v in obs])
-    if used.sum() < MIN_VIEWS:
-        raise JcorError(
-            f"camera {name}: only {int(used.sum())} usable board views (need ≥ {MIN_VIEWS} "
-            f"with ≥ {MIN_VIEW_POINTS} corners not on one line); record more views"
-        )
-    idx = np.flatnonzero(used)
-    obj_list, img_list = [], []
-    for f in idx:
-        ok = np.isfinite(obs[f]).all(axis=1)
-        obj_list.append(pts[ok].astype(np.float32))
-        img_list.append(obs[f][ok].astype(np.float32).reshape(-1, 1, 2))
     flags = 0
     if model is DistortionModel.RATIONAL:
         flags |= cv2.CALIB_RATIONAL_MODEL
@@ -113,21 +121,49 @@ def calibrate_intrinsics(
         flags |= cv2.CALIB_FIX_K3
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
     w, h = (int(v) for v in size)
-    if any(len(o) < 4 for o in obj_list):
-        raise JcorError(f"camera {name}: a view has fewer than 4 corners")
-    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
-        obj_list, img_list, (w, h), None, None, flags=flags, criteria=crit
-    )
+    inliers = np.isfinite(obs).all(axis=2) & used[:, None]
+    n_rejected = 0
+    for round_ in range(max(1, max_rounds + 1)):
+        used = np.array(
+            [
+                usable_view(pts, np.where(m[:, None], v, np.nan))
+                for v, m in zip(obs, inliers, strict=True)
+            ]
+        )
+        if used.sum() < MIN_VIEWS:
+            raise JcorError(
+                f"camera {name}: only {int(used.sum())} usable board views (need ≥ {MIN_VIEWS} "
+                f"with ≥ {MIN_VIEW_POINTS} corners not on one line); record more views"
+            )
+        inliers &= used[:, None]
+        idx = np.flatnonzero(used)
+        obj_list = [pts[inliers[f]].astype(np.float32) for f in idx]
+        img_list = [obs[f][inliers[f]].astype(np.float32).reshape(-1, 1, 2) for f in idx]
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
+            obj_list, img_list, (w, h), None, None, flags=flags, criteria=crit
+        )
+        errors = []
+        for k in range(len(idx)):
+            proj, _ = cv2.projectPoints(obj_list[k].astype(np.float64), rvecs[k], tvecs[k], K, dist)
+            errors.append(np.linalg.norm(proj.reshape(-1, 2) - img_list[k].reshape(-1, 2), axis=1))
+        if not reject_outliers or round_ == max_rounds:
+            break
+        limit = max(0.5, 4.0 * float(np.median(np.concatenate(errors))))
+        bad = [e > limit for e in errors]
+        if not any(b.any() for b in bad):
+            break
+        for f, b in zip(idx, bad, strict=True):
+            inliers[f, np.flatnonzero(inliers[f])[b]] = False
+            n_rejected += int(b.sum())
     dist = np.asarray(dist, np.float64).ravel()[: model.n_coeffs]
     camera = Camera(name=name, size=(w, h), K=K, dist=dist, model=model)
     poses: list[RigidTransform | None] = [None] * obs.shape[0]
     per_view = np.full(obs.shape[0], np.nan)
     for k, f in enumerate(idx):
-        T = RigidTransform.from_rvec(np.ravel(rvecs[k]), np.ravel(tvecs[k]))
-        poses[f] = T
-        proj, _ = cv2.projectPoints(obj_list[k].astype(np.float64), rvecs[k], tvecs[k], K, dist)
-        e = proj.reshape(-1, 2) - img_list[k].reshape(-1, 2)
-        per_view[f] = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+        poses[f] = RigidTransform.from_rvec(np.ravel(rvecs[k]), np.ravel(tvecs[k]))
+        per_view[f] = float(np.sqrt(np.mean(errors[k] ** 2)))
+    if n_rejected:
+        log.info("camera %s: rejected %d outlier corners (> 4× the median error)", name, n_rejected)
     log.info("camera %s: intrinsics from %d views, RMS %.3f px", name, len(idx), rms)
     return IntrinsicsResult(
         camera=camera,
@@ -135,4 +171,6 @@ def calibrate_intrinsics(
         used=used,
         cam_from_board=tuple(poses),
         per_view_rms_px=per_view,
+        inliers=inliers,
+        n_rejected=n_rejected,
     )

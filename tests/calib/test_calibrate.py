@@ -203,3 +203,19 @@ def test_wand_too_few_shared_frames():
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     with pytest.raises(JcorError, match="frames show the wand in two or more cameras"):
         calibrate_wand(wand, obs, known)
+
+
+def test_mislabelled_wand_markers_are_rejected():
+    rng = np.random.default_rng(14)
+    cams = ring_cameras()
+    wand = read_wand(builtin_wand_path("linear3"))
+    obs = wand_observations(cams, wand.points, 80, rng, noise_px=0.1)
+    full = np.flatnonzero(np.isfinite(obs[1]).all(axis=(-1, -2)))
+    for f in full[:4]:  # camera 1 swaps the end markers in four frames
+        obs[1, f] = obs[1, f, ::-1]
+    known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
+    res = calibrate_wand(wand, obs, known)
+    assert res.n_rejected >= 8
+    err = pose_errors(list(res.rig.cameras), cams, with_scale=True)
+    assert err.rotation_deg.max() < 0.1 and err.position_mm.max() < 0.5
+    assert res.report.rms_px < 1.1 * NOISE_FLOOR_PX

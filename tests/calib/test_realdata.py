@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from calib.board import Board
-from calib.calibrate import calibrate_board
+from calib.calibrate import CalibrationOptions, calibrate_board
 
 pytestmark = pytest.mark.realdata
 
@@ -31,7 +31,15 @@ def test_opencv_stereo_pairs(shared_data):
         ]
     )
     assert np.isfinite(obs).all()  # the board is found in all 13 pairs
-    res = calibrate_board(board, obs, [(640, 480)] * 2, ["left", "right"])
+    # like for like with OpenCV's figures: every corner counts, no outlier rejection
+    res = calibrate_board(
+        board,
+        obs,
+        [(640, 480)] * 2,
+        ["left", "right"],
+        options=CalibrationOptions(reject_outliers=False),
+    )
+    assert all(r.n_rejected == 0 for r in res.intrinsics) and res.n_rejected == 0
     left_rms, right_rms = (r.rms_px for r in res.intrinsics)
     assert left_rms <= 0.409
     assert right_rms <= 0.459
@@ -42,3 +50,10 @@ def test_opencv_stereo_pairs(shared_data):
         res.rig.camera("right").center_world - res.rig.camera("left").center_world
     )
     assert baseline == pytest.approx(3.34, abs=0.05)
+    # with the default outlier rejection the rig stays the same
+    robust = calibrate_board(board, obs, [(640, 480)] * 2, ["left", "right"])
+    b2 = np.linalg.norm(
+        robust.rig.camera("right").center_world - robust.rig.camera("left").center_world
+    )
+    assert b2 == pytest.approx(baseline, abs=0.02)
+    assert robust.report.rms_px <= res.report.rms_px
