@@ -124,13 +124,16 @@ def solve_pnp(camera: Camera, object_points, pixels) -> RigidTransform | None:
     ok = np.isfinite(px).all(axis=1)
     if ok.sum() < MIN_PNP_POINTS:
         return None
-    o, p = obj[ok], px[ok]
+    o = obj[ok]
+    # undistorted normalised coordinates: the same PnP for every distortion model
+    p = camera.undistort(px[ok])
     planar = np.linalg.svd(o - o.mean(axis=0), compute_uv=False)[2] < 1e-9 * max(1.0, np.ptp(o))
     flag = cv2.SOLVEPNP_IPPE if planar else cv2.SOLVEPNP_SQPNP
-    good, rvec, tvec = cv2.solvePnP(o, p, camera.K, camera.dist, flags=flag)
+    eye = np.eye(3)
+    good, rvec, tvec = cv2.solvePnP(o, p, eye, None, flags=flag)
     if not good:
         return None
-    rvec, tvec = cv2.solvePnPRefineLM(o, p, camera.K, camera.dist, rvec, tvec)
+    rvec, tvec = cv2.solvePnPRefineLM(o, p, eye, None, rvec, tvec)
     if tvec[2, 0] <= 0:
         return None
     return RigidTransform.from_rvec(rvec.ravel(), tvec.ravel())

@@ -90,7 +90,7 @@ def calibrate_intrinsics(
     size : (int, int)
         Image (width, height), px.
     model : DistortionModel
-        ``opencv`` (5 coefficients) or ``rational`` (8).
+        ``opencv`` (5 coefficients), ``rational`` (8) or ``fisheye`` (4, ``cv2.fisheye``).
     fix_k3 : bool
         Hold k3 at 0 (for narrow lenses; lets the bundle adjustment refine distortion).
     reject_outliers : bool
@@ -108,11 +108,6 @@ def calibrate_intrinsics(
     pts = check_shape("object_points", object_points, ("N", 3))
     obs = check_shape("observations", observations, (None, pts.shape[0], 2))
     model = DistortionModel(model)
-    if model is DistortionModel.FISHEYE:
-        raise JcorError(
-            f"camera {name}: fisheye intrinsics from a board are not supported yet; "
-            "calibrate with the opencv or rational model, or give --intrinsics"
-        )
     used = np.array([usable_view(pts, v) for v in obs])
     flags = 0
     if model is DistortionModel.RATIONAL:
@@ -139,13 +134,13 @@ def calibrate_intrinsics(
         idx = np.flatnonzero(used)
         obj_list = [pts[inliers[f]].astype(np.float32) for f in idx]
         img_list = [obs[f][inliers[f]].astype(np.float32).reshape(-1, 1, 2) for f in idx]
-        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
-            obj_list, img_list, (w, h), None, None, flags=flags, criteria=crit
+        rms, K, dist, rvecs, tvecs = _calibrate_once(
+            name, model, obj_list, img_list, (w, h), flags, crit
         )
         errors = []
         for k in range(len(idx)):
-            proj, _ = cv2.projectPoints(obj_list[k].astype(np.float64), rvecs[k], tvecs[k], K, dist)
-            errors.append(np.linalg.norm(proj.reshape(-1, 2) - img_list[k].reshape(-1, 2), axis=1))
+            proj = _project(model, obj_list[k], rvecs[k], tvecs[k], K, dist)
+            errors.append(np.linalg.norm(proj - img_list[k].reshape(-1, 2), axis=1))
         if not reject_outliers or round_ == max_rounds:
             break
         limit = max(0.5, 4.0 * float(np.median(np.concatenate(errors))))
@@ -174,3 +169,34 @@ def calibrate_intrinsics(
         inliers=inliers,
         n_rejected=n_rejected,
     )
+
+
+def _calibrate_once(name, model, obj_list, img_list, size, flags, crit):
+    import cv2
+
+    if model is not DistortionModel.FISHEYE:
+        return cv2.calibrateCamera(obj_list, img_list, size, None, None, flags=flags, criteria=crit)
+    fe_flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+    obj = [o.astype(np.float64).reshape(1, -1, 3) for o in obj_list]
+    img = [i.astype(np.float64).reshape(1, -1, 2) for i in img_list]
+    try:
+        rms, K, D, rvecs, tvecs = cv2.fisheye.calibrate(
+            obj, img, size, None, None, flags=fe_flags, criteria=crit
+        )
+    except cv2.error as exc:
+        raise JcorError(
+            f"camera {name}: the fisheye calibration failed ({str(exc).strip().splitlines()[-1]}); "
+            "record views that fill more of the image, or use the rational model"
+        ) from None
+    return rms, K, D, rvecs, tvecs
+
+
+def _project(model, obj, rvec, tvec, K, dist) -> np.ndarray:
+    import cv2
+
+    o = np.asarray(obj, np.float64).reshape(-1, 1, 3)
+    if model is DistortionModel.FISHEYE:
+        proj, _ = cv2.fisheye.projectPoints(o, np.ravel(rvec), np.ravel(tvec), K, np.ravel(dist))
+    else:
+        proj, _ = cv2.projectPoints(o, rvec, tvec, K, dist)
+    return proj.reshape(-1, 2)

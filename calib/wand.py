@@ -277,18 +277,22 @@ def _identify_rigid(pts: np.ndarray, wand: Wand, camera, tol_px: float) -> np.nd
     if pts.shape[0] > m + 3:
         return None  # too much clutter to test every assignment
     obj = wand.points.reshape(-1, 1, 3)
+    # PnP on undistorted normalised coordinates (any distortion model), errors back in px
+    norm = camera.undistort(pts)
+    if not np.isfinite(norm).all():
+        return None
+    f_px = float(np.sqrt(camera.K[0, 0] * camera.K[1, 1]))
+    eye = np.eye(3)
     results = []
     for perm in itertools.permutations(range(pts.shape[0]), m):
-        q = pts[list(perm)]
-        ok, rvec, tvec = cv2.solvePnP(
-            obj, q.reshape(-1, 1, 2), camera.K, camera.dist, flags=cv2.SOLVEPNP_SQPNP
-        )
+        q = norm[list(perm)]
+        ok, rvec, tvec = cv2.solvePnP(obj, q.reshape(-1, 1, 2), eye, None, flags=cv2.SOLVEPNP_SQPNP)
         if not ok or tvec[2, 0] <= 0:
             continue
-        proj, _ = cv2.projectPoints(obj, rvec, tvec, camera.K, camera.dist)
-        err = float(np.linalg.norm(proj.reshape(-1, 2) - q, axis=1).max())
+        proj, _ = cv2.projectPoints(obj, rvec, tvec, eye, None)
+        err = float(np.linalg.norm(proj.reshape(-1, 2) - q, axis=1).max()) * f_px
         if err <= tol_px:
-            results.append((err, q))
+            results.append((err, pts[list(perm)]))
     if not results:
         return None
     results.sort(key=lambda r: r[0])

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from calib.board import Board
+from calib.calibrate import CalibrationOptions, calibrate_board
+from calib.camera import DistortionModel
 from calib.intrinsics import calibrate_intrinsics, usable_view
 from jcor.errors import JcorError
-from tests.calib.synthetic import board_observations, ring_cameras
+from tests.calib.synthetic import board_observations, pose_errors, ring_cameras
 
 
 @pytest.fixture(scope="module")
@@ -43,5 +47,27 @@ def test_usable_view_and_too_few_views(views):
     assert not usable_view(pts, row)  # one row of corners: collinear
     with pytest.raises(JcorError, match="camera cam0: only 0 usable"):
         calibrate_intrinsics(cam.name, pts, np.full_like(obs, np.nan), cam.size)
-    with pytest.raises(JcorError, match="fisheye"):
-        calibrate_intrinsics(cam.name, pts, obs, cam.size, model="fisheye")
+
+
+def test_fisheye_model():
+    cams = [
+        replace(c, model=DistortionModel.FISHEYE, dist=np.array([0.06, -0.02, 0.004, 0.0]))
+        for c in ring_cameras()
+    ]
+    board = Board.parse("charuco:9x7:60:45")
+    obs, _ = board_observations(cams, board.object_points, 80, np.random.default_rng(22))
+    res = calibrate_intrinsics("fe", board.object_points, obs[0], cams[0].size, model="fisheye")
+    assert res.camera.model is DistortionModel.FISHEYE and res.camera.dist.shape == (4,)
+    assert abs(res.camera.K[0, 0] / cams[0].K[0, 0] - 1) < 0.002
+    assert res.rms_px == pytest.approx(0.1 * np.sqrt(2), rel=0.1)
+    # and the whole rig, refined by the bundle adjustment in COLMAP's OPENCV_FISHEYE model
+    rig = calibrate_board(
+        board,
+        obs,
+        [c.size for c in cams],
+        [c.name for c in cams],
+        options=CalibrationOptions(model="fisheye"),
+    )
+    err = pose_errors(list(rig.rig.cameras), cams, with_scale=False)
+    assert err.rotation_deg.max() < 0.1 and err.position_mm.max() < 0.5
+    assert rig.report.rms_px < 1.05 * 0.1 * np.sqrt(2)
