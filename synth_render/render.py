@@ -60,7 +60,7 @@ class RenderOptions:
         Border of the pinhole render beyond what the distorted image sees.
     """
 
-    supersample: int = 1
+    supersample: int = 2
     shading: Shading = Shading.FLAT
     sphere_subdivisions: int = 3
     marker_level: float = 1.0

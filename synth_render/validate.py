@@ -67,12 +67,20 @@ class ValidationOptions:
     calibration : {"wand", "board"}
         ``wand``: intrinsics from the board capture, then the rig from the wand (its
         inter-marker distances fix the scale). ``board``: the board capture alone.
+    fix_k3 : bool
+        Hold k3 = 0 in the board intrinsics (the rendered lenses have none; with a few dozen
+        views a free k3 trades off against k2 and the principal point).
+    refine_intrinsics : bool
+        Let the wand bundle adjustment refine focal length and distortion. Off by default:
+        with a wand waved through a small volume, focal length and depth trade off.
     progress : bool
     targets : Targets
     """
 
     n_trials: int = 5
     calibration: str = "wand"
+    fix_k3: bool = True
+    refine_intrinsics: bool = False
     progress: bool = False
     targets: Targets = field(default_factory=Targets)
 
@@ -137,7 +145,7 @@ def _detections(capture_dir: Path, names, detect, progress: bool):
     return _read_detections(capture, detect, 1, progress)
 
 
-def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, method: str, progress: bool):
+def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: ValidationOptions):
     """Calibrate the rig from the rendered calibration captures in ``cal_dir``.
 
     Only the images and the target definitions are used (the board spec and the wand file
