@@ -112,6 +112,7 @@ def render_capture(
     from synth_render.rig_generator import make_rig
     from synth_render.targets import WORLD_FROM_BOARD_FACE_UP
     from synth_render.trial import simulate_trial, trial_bodies
+    from synth_render.visibility import marker_visibility
 
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
@@ -184,6 +185,13 @@ def render_capture(
                 "translation_mm": _lists(tr.world_from_wrist_t),
             },
             "skin": scene.hand.skin,
+            "visible": {
+                "axes": ["frame", "camera", "marker"],
+                "rule": "centre ray from the camera misses other markers, skin and palm",
+                "values": marker_visibility(rig, tr, body, skin=scene.hand.skin)
+                .astype(int)
+                .tolist(),
+            },
         }
     board_spec = scene.board
     static_pose = np.eye(4)

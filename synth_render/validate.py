@@ -159,24 +159,25 @@ def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: Validat
     board = scene.board.board
     names = list(true_names)
     dets, sizes, _ = _detections(
-        cal_dir / "board", names, lambda c, img: board.detect(img), progress
+        cal_dir / "board", names, lambda c, img: board.detect(img), opts.progress
     )
     nan = np.full((board.n_corners, 2), np.nan)
     obs = np.array([[nan if d is None else d for d in per] for per in dets])
     board_result = calibrate_board(
-        board, obs, sizes, names, options=CalibrationOptions(origin="board")
+        board, obs, sizes, names, options=CalibrationOptions(origin="board", fix_k3=opts.fix_k3)
     )
-    if method == "board":
+    if opts.calibration == "board":
         return board_result
     wand = read_wand(cal_dir / "wand.toml")
     dets, sizes, _ = _detections(
-        cal_dir / "wand", names, lambda c, img: detect_blobs(img).centroids, progress
+        cal_dir / "wand", names, lambda c, img: detect_blobs(img).centroids, opts.progress
     )
     blobs = [[np.zeros((0, 2)) if d is None else d for d in per] for per in dets]
     wobs = label_wand_points(blobs, wand, board_result.rig.cameras)
+    refine = opts.refine_intrinsics
     options = CalibrationOptions(
         bundle=BundleOptions(
-            refine_focal=True, refine_principal_point=False, refine_distortion=True
+            refine_focal=refine, refine_principal_point=False, refine_distortion=refine
         ),
     )
     return calibrate_wand(wand, wobs, board_result.rig, options=options)
@@ -232,9 +233,7 @@ def run_validation(
 
     t0 = time.perf_counter()
     try:
-        calib = calibrate_from_images(
-            out / "calibration", true_rig.names, scene, opts.calibration, opts.progress
-        )
+        calib = calibrate_from_images(out / "calibration", true_rig.names, scene, opts)
     except JcorError as exc:
         raise JcorError(f"validate: calibration stage failed: {exc}") from exc
     rig_path = write_rig(out / "calibration" / "calibrated_rig.toml", calib.rig)

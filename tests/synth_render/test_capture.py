@@ -142,3 +142,13 @@ def test_skin_hides_markers(tmp_path, gl_context):
     assert hidden[0].sum() == 0
     tip = traj.markers.index("TIP2")
     assert hidden[:, :, tip].any()
+    # the analytic visibility in truth.json agrees with what the images show
+    truth = json.loads(skinned.truth.read_text())
+    visible = np.array(truth["trial"]["visible"]["values"], bool)
+    assert visible.shape == hidden.shape
+    lit_skin = seen & ~hidden
+    agree = np.mean(visible == lit_skin)
+    print(f"visibility truth agrees with the images for {agree:.1%} of marker views")
+    assert agree > 0.95
+    bare_visible = np.array(json.loads(bare.truth.read_text())["trial"]["visible"]["values"])
+    assert bare_visible.sum() > visible.sum()
