@@ -49,9 +49,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="frame (index) whose target pose defines the world (default: the most-seen one)",
     )
+    parser.add_argument(
+        "--origin-capture",
+        metavar="DIR",
+        help="a capture of a static L-frame (or T-wand) on the floor: its first frame sets the "
+        "world frame (after the calibration, whatever the target)",
+    )
+    parser.add_argument(
+        "--origin-target",
+        metavar="WAND",
+        default="lframe4",
+        help="the static target's wand TOML or built-in name (default: lframe4)",
+    )
     parser.add_argument("--up", choices=["y", "z"], default="z", help="world up axis")
     parser.add_argument(
-        "--model", choices=["opencv", "rational"], default="opencv", help="distortion model"
+        "--model",
+        choices=["opencv", "rational", "fisheye"],
+        default="opencv",
+        help="distortion model for board intrinsics",
     )
     parser.add_argument("--fix-k3", action="store_true", help="hold k3 = 0 (board intrinsics)")
     parser.add_argument(
@@ -171,7 +186,6 @@ _read_detections = read_detections  # the name synth_render.validate imports
 
 def run(args: argparse.Namespace) -> int:
     import logging
-    from pathlib import Path
 
     import numpy as np
 
@@ -180,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
     from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand
     from calib.quality import write_report
     from calib.rigfile import read_rig, write_rig
-    from calib.wand import builtin_wand_path, label_wand_points, read_wand
+    from calib.wand import label_wand_points
     from jcor.errors import JcorError
 
     log = logging.getLogger("calib.cli")
@@ -222,8 +236,7 @@ def run(args: argparse.Namespace) -> int:
                 "a wand calibration needs intrinsics: --intrinsics RIG.toml (from a board "
                 "calibration or a saved rig)"
             )
-        wand_path = Path(args.wand)
-        wand = read_wand(wand_path if wand_path.suffix == ".toml" else builtin_wand_path(args.wand))
+        wand = _load_wand(args.wand)
         try:
             from recon.detect import detect_blobs
         except ImportError as exc:
@@ -253,10 +266,59 @@ def run(args: argparse.Namespace) -> int:
             **opts_common,
         )
         result = calibrate_wand(wand, obs, intrinsics, options=options)
-    write_rig(args.output, result.rig)
+    rig = result.rig
+    if args.origin_capture:
+        rig = _static_origin(args, rig)
+    write_rig(args.output, rig)
     log.info("wrote %s", args.output)
     if args.report:
         write_report(args.report, result.report, obs, sizes)
         log.info("wrote the report to %s", args.report)
     print(result.report.to_text())
     return 0
+
+
+def _load_wand(spec: str):
+    from pathlib import Path
+
+    from calib.wand import builtin_wand_path, read_wand
+
+    p = Path(spec)
+    return read_wand(p if p.suffix == ".toml" else builtin_wand_path(spec))
+
+
+def _static_origin(args: argparse.Namespace, rig):
+    """Move ``rig`` into the frame of the static target in ``--origin-capture``'s first frame."""
+    import logging
+
+    import numpy as np
+
+    from calib.rig import WorldFrame
+    from calib.wand import identify_wand
+    from calib.world import locate_static_target, reframe
+    from jcor.errors import JcorError
+
+    if args.origin not in ("first-camera", "wand"):
+        raise JcorError(f"--origin-capture sets the world itself; drop --origin {args.origin}")
+    target = _load_wand(args.origin_target)
+    try:
+        from recon.detect import detect_blobs
+        from recon.frames import open_capture
+    except ImportError as exc:
+        raise JcorError(f"--origin-capture needs recon's blob detector ({exc})") from None
+    capture = open_capture(args.origin_capture, list(rig.names))
+    dets, _, _ = read_detections(
+        capture, lambda c, img: detect_blobs(img).centroids, max(1, capture.n_frames), False
+    )
+    px = np.stack(
+        [
+            identify_wand(np.zeros((0, 2)) if per[0] is None else per[0], target, cam)
+            for per, cam in zip(dets, rig.cameras, strict=True)
+        ]
+    )
+    seen = [cam.name for cam, p in zip(rig.cameras, px, strict=True) if np.isfinite(p).all()]
+    logging.getLogger("calib.cli").info(
+        "static target %s identified by %s", target.name, ", ".join(seen) or "no camera"
+    )
+    world_from_target = locate_static_target(rig.cameras, target, px)
+    return reframe(rig, world_from_target, WorldFrame.WAND, args.up)

@@ -80,3 +80,70 @@ def world_from_ref(
         ez = np.cross(ex, ey)
         cols = np.stack([ex, ey, ez], axis=1)
     return RigidTransform(cols, t).inverse()
+
+
+def locate_static_target(cameras, target, pixels) -> RigidTransform:
+    """Pose of a static wand or L-frame from one labelled view per camera.
+
+    Parameters
+    ----------
+    cameras : sequence (C) of calib.camera.Camera
+        The calibrated rig.
+    target : calib.wand.Wand
+        A non-collinear target (its own frame defines the world axes).
+    pixels : (C, M, 2) float
+        Labelled marker pixels per camera, NaN where not seen.
+
+    Returns
+    -------
+    RigidTransform
+        ``world_from_target`` in the rig's current world frame.
+
+    Raises
+    ------
+    JcorError
+        When the target is collinear, a marker is seen by fewer than two cameras, or the
+        triangulated markers do not fit the target's geometry (more than 3 mm RMS).
+    """
+    from calib.extrinsics import triangulate
+    from calib.transform import fit_similarity
+    from jcor.shapes import check_shape
+
+    if target.collinear:
+        raise JcorError(
+            f"static target {target.name}: a collinear wand cannot fix the world's orientation; "
+            "use an L-frame or a T-wand"
+        )
+    px = check_shape("pixels", pixels, (len(cameras), target.n_markers, 2))
+    X = triangulate(cameras, px)
+    missing = [n for n, x in zip(target.marker_names, X, strict=True) if not np.isfinite(x).all()]
+    if missing:
+        raise JcorError(
+            f"static target {target.name}: marker(s) {', '.join(missing)} seen by fewer than two "
+            "cameras; make sure the whole target is in view of at least two cameras"
+        )
+    _, T = fit_similarity(target.points, X, with_scale=False)
+    rms = float(np.sqrt(np.mean(np.sum((T.apply(target.points) - X) ** 2, axis=1))))
+    if rms > 3.0:
+        raise JcorError(
+            f"static target {target.name}: the triangulated markers fit its geometry only to "
+            f"{rms:.1f} mm RMS; check the target file, or that only its markers are in view"
+        )
+    return T
+
+
+def reframe(rig, world_from_target: RigidTransform, origin: WorldFrame, up: UpAxis):
+    """The rig moved into the frame defined by a target pose in its current world.
+
+    The new origin is the target's origin, x its x axis, and the up axis (Y or Z) its z axis
+    turned towards the cameras (see :func:`world_from_ref`).
+    """
+    from dataclasses import replace
+
+    centres = np.array([c.center_world for c in rig.cameras])
+    new_from_old = world_from_ref(origin, up, world_from_target.matrix, centres)
+    old_from_new = new_from_old.inverse()
+    cams = tuple(replace(c, cam_from_world=c.cam_from_world @ old_from_new) for c in rig.cameras)
+    up = UpAxis(up) if UpAxis(up) is not UpAxis.NONE else UpAxis.Z
+    meta = replace(rig.metadata, world_frame=WorldFrame(origin), up_axis=up)
+    return replace(rig, cameras=cams, metadata=meta)
