@@ -223,46 +223,58 @@ def identify_wand(points, wand: Wand, camera=None, *, tol_px: float = 2.0) -> np
     return out if found is None else found
 
 
+_MAX_BLOBS = 24  # more blobs than this in one image: too much clutter to search
+
+
 def _identify_collinear(pts: np.ndarray, wand: Wand, tol_px: float) -> np.ndarray | None:
     m = wand.n_markers
-    best = None
-    for combo in itertools.combinations(range(pts.shape[0]), m):
-        q = pts[list(combo)]
-        c = q.mean(axis=0)
-        _, _, vt = np.linalg.svd(q - c)
-        off = np.abs((q - c) @ vt[1]).max()
-        if off > tol_px:
-            continue
-        if best is not None and best[0] <= off:
-            if best[0] < off:
-                continue
-            return None  # two equally good lines: ambiguous
-        best = (off, q, vt[0])
-    if best is None:
+    if pts.shape[0] > _MAX_BLOBS:
         return None
-    _, q, axis = best
+    combos = np.array(list(itertools.combinations(range(pts.shape[0]), m)))
+    Q = pts[combos]  # (n, m, 2)
+    centred = Q - Q.mean(axis=1, keepdims=True)
+    _, _, vt = np.linalg.svd(centred)
+    off = np.abs(np.einsum("nmk,nk->nm", centred, vt[:, 1])).max(axis=1)
+    cands = np.flatnonzero(off <= tol_px)
+    if cands.size == 0:
+        return None
+    s = wand._line_coords[wand._order_on_line]
+    want = (s[1:-1] - s[0]) / (s[-1] - s[0])
+    scored = []
+    for i in cands:
+        got = _order_candidate(Q[i], vt[i, 0], s, want, m)
+        if got is not None:
+            scored.append(got)
+    if not scored:
+        return None
+    scored.sort(key=lambda r: r[0])
+    if len(scored) > 1 and scored[1][0] - scored[0][0] < 0.02:
+        return None  # two sets of blobs fit the wand about as well: ambiguous
+    q = scored[0][1]
+    out = np.empty((m, 2))
+    out[wand._order_on_line] = q
+    return out
+
+
+def _order_candidate(q, axis, s, want, m):
+    """(spacing error, blobs in line order) for one collinear candidate, or None."""
     t = (q - q.mean(axis=0)) @ axis
     order = np.argsort(t)
     q, t = q[order], t[order]
-    s = wand._line_coords[wand._order_on_line]
     # direction: the interior markers' relative positions (an affine approximation; the
     # cross-ratio, which reversal leaves unchanged, only checks that this is the wand)
     rel = (t[1:-1] - t[0]) / (t[-1] - t[0])
-    want = (s[1:-1] - s[0]) / (s[-1] - s[0])
     err_f = np.abs(rel - want).max()
     err_r = np.abs(rel - (1.0 - want[::-1])).max()
-    if abs(err_f - err_r) < 0.04:
+    if abs(err_f - err_r) < 0.04 or min(err_f, err_r) > 0.25:
         return None
     if m >= 4:
         cr, want_cr = _cross_ratio(t[:4]), _cross_ratio(s[:4])
         if abs(cr - want_cr) > 0.05 * abs(want_cr):
             return None
-    forward = err_f < err_r
-    if not forward:
+    if err_f > err_r:
         q = q[::-1]
-    out = np.empty((m, 2))
-    out[wand._order_on_line] = q
-    return out
+    return float(min(err_f, err_r)), q
 
 
 def _cross_ratio(t: np.ndarray) -> float:
