@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from calib.camera import Camera, DistortionModel
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
-from calib.rigfile import read_rig, rig_to_toml, write_rig
+from calib.rigfile import read_rig, rig_from_toml, rig_to_toml, write_rig
 from calib.transform import RigidTransform
 from jcor.errors import InputFileError
 
@@ -171,3 +173,34 @@ def test_malformed_yaml(tmp_path):
     p.write_text("%YAML:1.0\n---\ncam_0: [ unclosed\n")
     with pytest.raises(InputFileError, match=r"rig\.yaml"):
         read_rig(p)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    name=st.text(
+        alphabet=st.characters(blacklist_categories=("Cs", "Cc")), min_size=1, max_size=12
+    ),
+    scale=st.floats(1e-3, 1e4),
+)
+def test_round_trip_property(seed, name, scale):
+    """Any rig (random poses, odd names, tiny or huge numbers) reads back bit for bit."""
+    rng = np.random.default_rng(seed)
+    K = np.array(
+        [
+            [scale * 1000 * (1 + rng.random()), 0.0, 640 * rng.random()],
+            [0.0, scale * 1000 * (1 + rng.random()), 512 * rng.random()],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    cam = Camera(
+        name=name,
+        size=(1280, 1024),
+        K=K,
+        dist=rng.normal(size=5) * scale * 1e-3,
+        cam_from_world=RigidTransform.from_rvec(rng.normal(size=3), rng.normal(size=3) * scale),
+    )
+    rig = Rig(cameras=(cam,), metadata=RigMetadata(camera_rms_px={name: rng.random()}))
+    back = rig_from_toml(rig_to_toml(rig))
+    _assert_same(rig, back)
+    assert back.names == (name,)
