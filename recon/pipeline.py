@@ -194,6 +194,12 @@ class ReconResult:
 # ---------------------------------------------------------------- detection (parallel)
 
 
+def _worker_init() -> None:
+    import cv2
+
+    cv2.setNumThreads(1)  # one process per core already
+
+
 def _detect_task(stream, start, stop, size_wh, options: DetectOptions):
     """Detect blobs in frames [start, stop) of one camera; runs in a worker."""
     from recon.detect import detect_blobs
@@ -251,8 +257,17 @@ def detect_capture(capture: Capture, rig, options: ReconOptions | None = None):
                 consume(c, *_detect_task(s, a, b, size, opt.detect))
         else:
             in_memory = any(s.kind is SourceKind.ARRAYS for s in capture.streams)
-            pool_cls = ThreadPoolExecutor if in_memory else ProcessPoolExecutor
-            with pool_cls(max_workers=opt.workers) as pool:
+            if in_memory:
+                pool = ThreadPoolExecutor(max_workers=opt.workers)
+            else:
+                # Not "fork": a child forked after OpenCV started its thread pool can hang.
+                import multiprocessing
+
+                ctx = multiprocessing.get_context("forkserver")
+                pool = ProcessPoolExecutor(
+                    max_workers=opt.workers, mp_context=ctx, initializer=_worker_init
+                )
+            with pool:
                 futs = [
                     (c, pool.submit(_detect_task, s, a, b, size, opt.detect))
                     for c, s, a, b, size in tasks
