@@ -180,6 +180,11 @@ def _to_grey(image: np.ndarray) -> np.ndarray:
 
 def _otsu(values: np.ndarray) -> float:
     """Otsu's level on a 256-bin histogram of ``values`` (any dtype)."""
+    if values.dtype == np.uint8 and values.ndim == 2:
+        import cv2
+
+        level, _ = cv2.threshold(values, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+        return float(level) + 0.5
     lo, hi = float(values.min()), float(values.max())
     if hi <= lo:
         return hi
@@ -332,14 +337,21 @@ def _split_seeds(mask: np.ndarray) -> list[tuple[float, float, float]]:
     return kept if len(kept) >= 2 else []
 
 
-def _moments(w: np.ndarray, xs: np.ndarray, ys: np.ndarray):
-    s = w.sum()
-    cx = (w * xs).sum() / s
-    cy = (w * ys).sum() / s
-    dx, dy = xs - cx, ys - cy
-    cxx = (w * dx * dx).sum() / s
-    cyy = (w * dy * dy).sum() / s
-    cxy = (w * dx * dy).sum() / s
+def _moments(w: np.ndarray):
+    """Weight sum, centroid (x, y) and minor/major axis ratio of a weight patch (h, w)."""
+    wx = w.sum(axis=0)
+    wy = w.sum(axis=1)
+    s = float(wx.sum())
+    if s <= 0:
+        return 0.0, 0.0, 0.0, 0.0
+    x = np.arange(w.shape[1], dtype=np.float64)
+    y = np.arange(w.shape[0], dtype=np.float64)
+    cx = float(wx @ x) / s
+    cy = float(wy @ y) / s
+    dx, dy = x - cx, y - cy
+    cxx = float(wx @ (dx * dx)) / s
+    cyy = float(wy @ (dy * dy)) / s
+    cxy = float(dy @ w @ dx) / s
     tr, det = cxx + cyy, cxx * cyy - cxy * cxy
     disc = np.sqrt(max(tr * tr / 4.0 - det, 0.0))
     lmax, lmin = tr / 2.0 + disc, max(tr / 2.0 - disc, 0.0)
@@ -379,7 +391,7 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
         level = auto_threshold(grey, opt.min_contrast, pooled=pooled)
     boxes = _coarse_regions(grey, pooled, level, opt.coarse_factor, opt.margin_px)
     cents, radii, peaks, areas, circs, merged = [], [], [], [], [], []
-    kernel = np.ones((3, 3), np.uint8)
+    kernel = np.ones((5, 5), np.uint8)  # grows a component by its 2 px anti-aliased rim
     for x0, y0, x1, y1 in boxes:
         patch = grey[y0:y1, x0:x1].astype(np.float64)
         mask = (patch > level).view(np.uint8)
@@ -390,10 +402,10 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
             continue
         ph, pw = patch.shape
         # Background: median of the patch's outer frame (outside the markers by construction).
-        frame = np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]])
-        bg = float(np.median(frame))
-        bg = min(bg, level)
-        ys, xs = np.mgrid[0:ph, 0:pw].astype(np.float64)
+        frame = np.sort(np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]]))
+        bg = min(float(frame[len(frame) // 2]), level)
+        above = np.maximum(patch - bg, 0.0)
+        single = n == 2
         for k in range(1, n):
             bx, by, bw, bh, area = (int(v) for v in stats[k])
             # A component touching the patch edge belongs to a neighbouring box (unless the
@@ -404,13 +416,14 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
                 continue
             if area < opt.min_area_px or area > opt.max_area_px:
                 continue
-            comp = (lab == k).view(np.uint8)
+            comp = mask if single else (lab == k).view(np.uint8)
             # Support: the component grown by 2 px (its anti-aliased rim), minus other blobs.
-            support = cv2.dilate(comp, kernel, iterations=2).astype(bool)
-            support &= (lab == 0) | (lab == k)
-            w = np.where(support, np.maximum(patch - bg, 0.0), 0.0)
-            peak = float(patch[comp.astype(bool)].max())
-            s, cx, cy, ratio = _moments(w, xs, ys)
+            support = cv2.dilate(comp, kernel).view(bool)
+            if not single:
+                support = support & ((lab == 0) | (lab == k))
+            w = above * support
+            peak = float(patch.max()) if single else float(patch[comp.view(bool)].max())
+            s, cx, cy, ratio = _moments(w)
             if s <= 0 or ratio < opt.reject_below:
                 continue
             is_merged = ratio < opt.min_circularity
@@ -418,6 +431,7 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
             if is_merged and opt.split_merged:
                 seeds = _split_seeds(comp)
                 if seeds:
+                    ys, xs = np.mgrid[0:ph, 0:pw].astype(np.float64)
                     sx = np.array([q[0] for q in seeds])
                     sy = np.array([q[1] for q in seeds])
                     sr = np.array([q[2] for q in seeds])
@@ -427,7 +441,7 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
                     parts = []
                     for j in range(len(seeds)):
                         wj = np.where(owner == j, w, 0.0)
-                        sj, cxj, cyj, rj = _moments(wj, xs, ys)
+                        sj, cxj, cyj, rj = _moments(wj)
                         if sj > 0:
                             parts.append((cxj, cyj, sj, rj))
             height = max(peak - bg, 1e-12)
