@@ -1,6 +1,6 @@
 """Rendering speed: four-camera frames per second for 1280×1024 cameras, with and without
 skin, against baselines in the same run (a fresh renderer per frame, no distortion remap,
-supersampling off/on), plus the full path to PNG files.
+supersampling off/on, cropped window vs full-frame raster), plus the full path to PNG files.
 
     python -m benchmarks.bench_render [--frames 8] [--repeats 3]
 """
@@ -78,25 +78,29 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     base = {"rig": {"width_px": 1280, "height_px": 1024}, "sensor": {"noise_sd": 1.0}}
 
-    def scene(skin: bool, ss: int, distortion: bool = True) -> Scene:
-        doc = {**base, "hand": {"skin": skin}, "render": {"supersample": ss}}
+    def scene(skin: bool, ss: int, distortion: bool = True, crop: bool = True) -> Scene:
+        doc = {**base, "hand": {"skin": skin}, "render": {"supersample": ss, "crop": crop}}
         if not distortion:
             doc["rig"] = {**base["rig"], "distortion": [0.0] * 5}
         return scene_from_dict(doc)
 
+    # (label, skin, supersample, distortion, crop, function)
     cases = [
-        ("reused renderer", "no", 1, True, fps_reused),
-        ("reused renderer", "yes", 1, True, fps_reused),
-        ("reused renderer", "no", 2, True, fps_reused),
-        ("reused renderer", "yes", 2, True, fps_reused),
-        ("reused, no distortion remap", "no", 1, False, fps_reused),
-        ("baseline: fresh renderer per frame", "no", 1, True, fps_fresh),
-        ("full path to PNG (noise, encode, write)", "no", 2, True, fps_to_png),
-        ("full path to PNG (noise, encode, write)", "yes", 2, True, fps_to_png),
+        ("reused renderer, cropped (default)", "no", 2, True, True, fps_reused),
+        ("reused renderer, cropped (default)", "yes", 2, True, True, fps_reused),
+        ("baseline: full-frame raster", "no", 2, True, False, fps_reused),
+        ("baseline: full-frame raster", "yes", 2, True, False, fps_reused),
+        ("reused renderer, cropped", "no", 1, True, True, fps_reused),
+        ("reused renderer, cropped", "yes", 1, True, True, fps_reused),
+        ("baseline: full-frame raster", "no", 1, True, False, fps_reused),
+        ("cropped, no distortion remap", "no", 2, False, True, fps_reused),
+        ("baseline: fresh renderer per frame", "no", 2, True, True, fps_fresh),
+        ("full path to PNG (noise, encode, write)", "no", 2, True, True, fps_to_png),
+        ("full path to PNG (noise, encode, write)", "yes", 2, True, True, fps_to_png),
     ]
     rows, raw = [], []
-    for label, skin, ss, dist, fn in cases:
-        sc = scene(skin == "yes", ss, dist)
+    for label, skin, ss, dist, crop, fn in cases:
+        sc = scene(skin == "yes", ss, dist, crop)
         runs = [fn(sc, args.frames) for _ in range(args.repeats)]
         med = statistics.median(runs)
         spread = (max(runs) - min(runs)) / 2
@@ -120,15 +124,20 @@ def main(argv=None) -> int:
                 "fps_median": med,
             }
         )
-        print(f"{label:42s} skin={skin:3s} ss={ss} dist={dist!s:5s} {med:6.2f} fps")
+        print(
+            f"{label:42s} skin={skin:3s} ss={ss} dist={dist!s:5s} crop={crop!s:5s} {med:6.2f} fps"
+        )
     info = machine_info()
     table = markdown_table(
-        ["case", "skin", "supersample", "distortion", "4-camera frames/s", "ms/frame"], rows
+        ["case", "skin", "supersample", "distortion", "crop", "4-camera frames/s", "ms/frame"],
+        rows,
     )
     body = (
         f"`python -m benchmarks.bench_render --frames {args.frames} --repeats {args.repeats}`: "
         "four 1280×1024 cameras, the seed's hand (7 markers), frames spread over a "
         "flexion cycle; one frame = all four views. Median of the repeats ± half the range. "
+        "'cropped' rasterises only each view's window around the bodies (same pixels); "
+        "the PNG rows include building the renderer and distortion maps (about 3 s). "
         "The machine's 2 cores were shared with other work while this ran.\n\n"
         f"{machine_line(info)} Renderer: Mesa llvmpipe via EGL.\n\n{table}\n"
     )

@@ -25,6 +25,9 @@ from synth_render.glcamera import opengl_camera_pose, pyrender_intrinsics
 
 log = logging.getLogger(__name__)
 
+#: Fine-pixel granularity of the rendered window (framebuffers are reused between sizes).
+ROI_QUANTUM = 64
+
 NO_CONTEXT_HELP = (
     "no OpenGL context for offscreen rendering could be made "
     "(PYOPENGL_PLATFORM={platform}): {error}. Install EGL and Mesa "
@@ -58,6 +61,9 @@ class RenderOptions:
         Clipping planes.
     margin_px : int
         Border of the pinhole render beyond what the distorted image sees.
+    crop : bool
+        Rasterise only the window of each view that can hold a body (the projected bounding
+        boxes); the rest is background. Same pixels, several times faster for a hand.
     """
 
     supersample: int = 2
@@ -70,6 +76,7 @@ class RenderOptions:
     znear_mm: float = 10.0
     zfar_mm: float = 20000.0
     margin_px: int = 4
+    crop: bool = True
 
     def __post_init__(self) -> None:
         if int(self.supersample) != self.supersample or not 1 <= self.supersample <= 8:
@@ -100,6 +107,8 @@ class RenderOptions:
             )
         if self.light_intensity <= 0:
             raise ValueError(f"light_intensity: must be > 0, got {self.light_intensity}")
+        if not isinstance(self.crop, bool):
+            raise ValueError(f"crop: must be true or false, got {self.crop!r}")
         if int(self.margin_px) != self.margin_px or self.margin_px < 0:
             raise ValueError(f"margin_px: must be a whole number ≥ 0, got {self.margin_px}")
 
@@ -207,13 +216,38 @@ def _read_grey_framebuffer(renderer, scene, flags):
     return grey[::-1], None
 
 
+def delete_offscreen(renderer) -> None:
+    """Free a pyrender OffscreenRenderer without ending other renderers' contexts.
+
+    pyrender's EGL ``delete`` calls ``eglTerminate`` on the display, which every context in
+    the process shares: any other live renderer stops working. Here the context is destroyed
+    and the display left initialised.
+    """
+    platform = getattr(renderer, "_platform", None)
+    if platform is None or not hasattr(platform, "_egl_display"):
+        renderer.delete()
+        return
+    from OpenGL import EGL
+
+    platform.make_current()
+    renderer._renderer.delete()
+    display, context = platform._egl_display, platform._egl_context
+    EGL.eglMakeCurrent(display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE, EGL.EGL_NO_CONTEXT)
+    if context is not None:
+        EGL.eglDestroyContext(display, context)
+    platform._egl_context = None
+    platform._egl_display = None
+    renderer._renderer = None
+    renderer._platform = None
+
+
 def context_available() -> tuple[bool, str]:
     """Whether an offscreen context can be made, and why not (for test skips)."""
     try:
         r = offscreen_renderer(8, 8)
     except JcorError as exc:
         return False, str(exc)
-    r.delete()
+    delete_offscreen(r)
     return True, ""
 
 
@@ -253,6 +287,15 @@ class RigRenderer:
             mesh = self._mesh(body)
             self._nodes.append(self._scene.add(mesh, pose=body.poses[0] if self.n_frames else None))
         self._cam_nodes = []
+        self._full_cxcy: dict[int, tuple[float, float]] = {}
+        # background as the framebuffer stores it (8-bit)
+        self._background = np.float32(round(options.background_level * 255) / 255)
+        lo = [np.min(b.vertices, axis=0) for b in bodies]
+        hi = [np.max(b.vertices, axis=0) for b in bodies]
+        bits = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], bool)
+        self._corners = np.array(
+            [np.where(bits, b_hi, b_lo) for b_lo, b_hi in zip(lo, hi, strict=True)]
+        ).reshape(len(bodies), 8, 3)
         for cam, view in zip(rig.cameras, self.views, strict=True):
             fx, fy, cx, cy = pyrender_intrinsics(view.K, scale=s)
             pc = pyrender.IntrinsicsCamera(
@@ -260,6 +303,7 @@ class RigRenderer:
             )
             pose = opengl_camera_pose(cam.cam_from_world)
             self._cam_nodes.append(self._scene.add(pc, pose=pose, name=cam.name))
+            self._full_cxcy[id(self._cam_nodes[-1])] = (cx, cy)
             if options.shading is Shading.LIT:
                 light = pyrender.DirectionalLight(
                     color=np.ones(3), intensity=options.light_intensity
@@ -301,22 +345,78 @@ class RigRenderer:
         """Frame ``t`` seen by every camera: a list of ``(H, W)`` float32 images in [0, 1]."""
         for body, node in zip(self.bodies, self._nodes, strict=True):
             self._scene.set_pose(node, body.poses[t])
+        corners = self._world_corners(t)
         out = []
-        s = self.options.supersample
-        for view, node in zip(self.views, self._cam_nodes, strict=True):
-            w, h = view.size
-            if self._renderer.viewport_width != w * s or self._renderer.viewport_height != h * s:
-                self._renderer.viewport_width, self._renderer.viewport_height = w * s, h * s
-            self._scene.main_camera_node = node
-            color, _ = self._renderer.render(self._scene, flags=self._flags)
-            grey = color if color.ndim == 2 else color[..., 0]
-            grey = grey.astype(np.float32) * np.float32(1.0 / 255.0)
-            out.append(view.resample(grey))
+        for c, (view, node) in enumerate(zip(self.views, self._cam_nodes, strict=True)):
+            roi = self._roi(c, corners) if self.options.crop else None
+            out.append(view.resample(self._render_pinhole(view, node, roi)))
         return out
+
+    def _world_corners(self, t: int) -> np.ndarray:
+        """The corners of every body's bounding box at frame t, world mm, ``(8·B, 3)``."""
+        if not self.bodies:
+            return np.zeros((0, 3))
+        P = np.stack([b.poses[t] for b in self.bodies])  # (B, 4, 4)
+        pts = np.einsum("bij,bkj->bki", P[:, :3, :3], self._corners) + P[:, None, :3, 3]
+        return pts.reshape(-1, 3)
+
+    def _roi(self, c: int, corners: np.ndarray) -> tuple[int, int, int, int] | None:
+        """Fine-pixel window ``(x0, y0, w, h)`` of camera c's pinhole render that holds every
+        body (None: render everything). Perspective maps a box's convex hull into the convex
+        hull of its projected corners, so the window is conservative."""
+        s = self.options.supersample
+        view = self.views[c]
+        W, H = view.size[0] * s, view.size[1] * s
+        if corners.shape[0] == 0:
+            return (0, 0, 0, 0)
+        pc = self.rig.cameras[c].cam_from_world.apply(corners)
+        if np.any(pc[:, 2] <= self.options.znear_mm):
+            return None
+        K = view.K
+        u = (K[0, 0] * pc[:, 0] + K[0, 1] * pc[:, 1]) / pc[:, 2] + K[0, 2]
+        v = K[1, 1] * pc[:, 1] / pc[:, 2] + K[1, 2]
+        pad = 2.0  # output px
+        x0 = max(0, int(np.floor((u.min() - pad + 0.5) * s)))
+        y0 = max(0, int(np.floor((v.min() - pad + 0.5) * s)))
+        x1 = min(W, int(np.ceil((u.max() + pad + 0.5) * s)))
+        y1 = min(H, int(np.ceil((v.max() + pad + 0.5) * s)))
+        if x1 <= x0 or y1 <= y0:
+            return (0, 0, 0, 0)
+        # round sizes up to a multiple of ROI_QUANTUM so framebuffers are reused
+        w = min(W, -(-(x1 - x0) // ROI_QUANTUM) * ROI_QUANTUM)
+        h = min(H, -(-(y1 - y0) // ROI_QUANTUM) * ROI_QUANTUM)
+        x0, y0 = min(x0, W - w), min(y0, H - h)
+        return (x0, y0, w, h)
+
+    def _render_pinhole(self, view: PinholeView, node, roi) -> np.ndarray:
+        """The fine pinhole image ``(s·h_p, s·w_p)`` float32, rendered only inside ``roi``."""
+        s = self.options.supersample
+        W, H = view.size[0] * s, view.size[1] * s
+        if roi is None:
+            roi = (0, 0, W, H)
+        x0, y0, w, h = roi
+        canvas = None
+        if (w, h) != (W, H):
+            canvas = np.full((H, W), self._background, np.float32)
+            if w == 0 or h == 0:
+                return canvas
+        cam = node.camera
+        cx, cy = self._full_cxcy[id(node)]
+        cam.cx, cam.cy = cx - x0, cy - y0
+        if self._renderer.viewport_width != w or self._renderer.viewport_height != h:
+            self._renderer.viewport_width, self._renderer.viewport_height = w, h
+        self._scene.main_camera_node = node
+        color, _ = self._renderer.render(self._scene, flags=self._flags)
+        grey = color if color.ndim == 2 else color[..., 0]
+        grey = grey.astype(np.float32) * np.float32(1.0 / 255.0)
+        if canvas is None:
+            return grey
+        canvas[y0 : y0 + h, x0 : x0 + w] = grey
+        return canvas
 
     def close(self) -> None:
         if self._renderer is not None:
-            self._renderer.delete()
+            delete_offscreen(self._renderer)
             self._renderer = None
 
     def __enter__(self) -> RigRenderer:

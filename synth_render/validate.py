@@ -138,11 +138,11 @@ class Validation:
 
 
 def _detections(capture_dir: Path, names, detect, progress: bool):
-    from calib.cli import _read_detections
+    from calib.cli import read_detections
     from recon.frames import open_capture
 
     capture = open_capture(capture_dir, names)
-    return _read_detections(capture, detect, 1, progress)
+    return read_detections(capture, detect, 1, progress)
 
 
 def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: ValidationOptions):

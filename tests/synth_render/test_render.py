@@ -128,3 +128,51 @@ def test_lit_shading_renders_bright_markers(gl_context, rng):
         p = np.rint(cam.project(pos[0])).astype(int)
         assert np.all(img[p[:, 1], p[:, 0]] > 0.3)
         assert img[0, 0] == 0.0
+
+
+@pytest.mark.parametrize("distortion", [(0.0,) * 5, (-0.2, 0.05, 0.001, 0.0, 0.0)])
+def test_cropped_render_equals_full_render(gl_context, distortion):
+    """Rendering only the window that holds the bodies gives the same image as a full render."""
+    import dataclasses
+
+    from synth_render.scene import scene_from_dict
+    from synth_render.trial import simulate_trial, trial_bodies
+
+    scene = scene_from_dict(
+        {"motion": {"cycles": 1, "cycle_s": 1.0, "rate_hz": 4.0}, "hand": {"skin": True}}
+    )
+    rig = make_rig(RigSpec(width_px=320, height_px=256, focal_px=500.0, distortion=distortion))
+    s = np.random.default_rng(0).spawn(2)
+    body = scene.hand.body()
+    tr = simulate_trial(body, scene.motion, scene.rigid, s[0], s[1])
+    bodies = trial_bodies(body, tr, skin=True, subdivisions=3, marker_level=1.0, skin_level=0.12)
+    full_opts = RenderOptions(crop=False)
+    with RigRenderer(rig, bodies, full_opts) as full:
+        reference = [full.render_frame(t) for t in range(tr.n_frames)]
+    with RigRenderer(rig, bodies, dataclasses.replace(full_opts, crop=True)) as crop:
+        rois = []
+        for t in range(tr.n_frames):
+            b = crop.render_frame(t)
+            for c in range(len(rig)):
+                rois.append(crop._roi(c, crop._world_corners(t)))
+                diff = np.abs(reference[t][c] - b[c])
+                assert diff.max() <= 1.5 / 255
+                assert diff.mean() < 1e-4
+    # the windows really are smaller than the image
+    area = np.mean([w * h for _, _, w, h in rois]) / (crop.views[0].size[0] * 2) ** 2
+    assert area < 0.6
+
+
+def test_two_live_renderers_and_closing_one(gl_context, rng):
+    """Closing one renderer leaves another one working (pyrender's own delete would end the
+    process-wide EGL display)."""
+    rig = make_rig(RigSpec(width_px=160, height_px=128, focal_px=800.0, distortion=(0,) * 5))
+    pos, bodies = _scatter_scene(rig, rng, n_frames=2, n_markers=2, radius=3.0, spread_mm=30)
+    a = RigRenderer(rig, bodies, RenderOptions())
+    b = RigRenderer(rig, bodies, RenderOptions())
+    first = a.render_frame(0)
+    np.testing.assert_array_equal(b.render_frame(0)[1], first[1])
+    b.close()
+    np.testing.assert_array_equal(a.render_frame(0)[2], first[2])
+    a.close()
+    a.close()  # closing twice is harmless
