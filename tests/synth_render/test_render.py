@@ -167,7 +167,7 @@ def test_two_live_renderers_and_closing_one(gl_context, rng):
     """Closing one renderer leaves another one working (pyrender's own delete would end the
     process-wide EGL display)."""
     rig = make_rig(RigSpec(width_px=160, height_px=128, focal_px=800.0, distortion=(0,) * 5))
-    pos, bodies = _scatter_scene(rig, rng, n_frames=2, n_markers=2, radius=3.0, spread_mm=30)
+    _, bodies = _scatter_scene(rig, rng, n_frames=2, n_markers=2, radius=3.0, spread_mm=30)
     a = RigRenderer(rig, bodies, RenderOptions())
     b = RigRenderer(rig, bodies, RenderOptions())
     first = a.render_frame(0)
