@@ -16,7 +16,7 @@ key. Sections::
     [rig]       n_cameras, width_px, height_px, focal_px, distance_mm, elevation_deg,
                 azimuth_start_deg, look_at_mm, distortion, name_prefix
     [render]    supersample, shading, sphere_subdivisions, marker_level, skin_level,
-                background_level, light_intensity, znear_mm, zfar_mm, margin_px
+                background_level, light_intensity, znear_mm, zfar_mm, margin_px, crop
     [sensor]    exposure, blur_sigma_px, noise_sd, black_level
     [captures]  trial, board_frames, wand_frames, static_frames
     [board]     cols, rows, square_mm, marker_mm, dictionary, px_per_square, border_mm,
