@@ -1,0 +1,99 @@
+"""Smoke tests of the benchmarks: tiny runs produce tables with the expected columns, the
+scoring and fitting helpers are right on known input, and a missing peer is reported, not
+fatal. Nothing is installed and no timing is asserted."""
+
+from __future__ import annotations
+
+import importlib
+import json
+
+import numpy as np
+import pytest
+
+from benchmarks import bench_detect_peers, bench_scaling, bench_triangulate
+from benchmarks.peers import PeerEnv, ensure_peers
+from benchmarks.timing import Timing, timed
+
+NO_PEER = PeerEnv(None, {}, {"aniposelib": "test: no peer venv"})
+
+
+def test_timing_median_spread_and_rate():
+    t = Timing((1.0, 2.0, 4.0))
+    assert t.median_s == 2.0 and t.half_range_s == 1.5
+    rate, spread = t.rate(8)
+    assert rate == 4.0 and spread == 3.0  # rates 8, 4, 2
+    timing, out = timed(lambda x: x + 1, 1, repeats=3)
+    assert out == 2 and len(timing.runs_s) == 3
+
+
+def test_exponent_recovers_power_law():
+    n = np.array([10, 20, 40, 80])
+    assert bench_scaling.exponent(n, 3e-4 * n**2.0) == pytest.approx(2.0)
+    assert bench_scaling.exponent(n, 5e-3 * n) == pytest.approx(1.0)
+
+
+def test_detection_score_against_known_truth():
+    centres = np.array([[[10.0, 10.0], [50.0, 50.0]]])
+    diams = np.array([[5.0, 10.0]])
+    found = [np.array([[10.03, 9.96], [200.0, 200.0]])]  # one hit (0.05 px off), one stray
+    s = bench_detect_peers.score(found, centres, diams)
+    assert s["recall"] == 0.5
+    assert s["false_positives_per_image"] == 1.0
+    assert s["rms_px"] == pytest.approx(0.05)
+    assert s["rms_px_4_6"] == pytest.approx(0.05) and np.isnan(s["rms_px_9_12"])
+
+
+def test_quick_detection_table_has_expected_columns():
+    raw = bench_detect_peers.run(n_images=2, n_markers=4, repeats=1)
+    tab = bench_detect_peers.table(raw)
+    assert tab.splitlines()[0] == "| " + " | ".join(bench_detect_peers.HEADER) + " |"
+    assert len(tab.splitlines()) == 2 + 2 * 3  # two cases × three detectors
+    clean = raw["cases"]["noise-free"]["jcor detect_blobs (weighted centroid)"]
+    assert clean["recall"] == 1.0 and clean["rms_px"] < 0.05
+    assert {t["target"][:8] for t in bench_detect_peers.targets(raw)} == {
+        "centroid",
+        "detectio",
+    }
+
+
+def test_triangulation_without_peer_says_unavailable():
+    raw = bench_triangulate.run(points=700, noise_px=0.1, repeats=1, frames=10, peers=NO_PEER)
+    tab = bench_triangulate.table(raw)
+    assert tab.splitlines()[0] == "| " + " | ".join(bench_triangulate.HEADER) + " |"
+    assert "peer unavailable: test: no peer venv" in tab
+    m = raw["methods"]["jcor triangulate (DLT + Gauss-Newton) | 4 views | batch"]
+    assert m["triangulated"] == 1.0 and m["rms_mm"] < 0.2  # 0.1 px noise at ~1 m
+    cv = raw["methods"]["OpenCV undistortPoints + triangulatePoints | 2 views | batch"]
+    j2 = raw["methods"]["jcor triangulate (DLT + Gauss-Newton) | 2 views | batch"]
+    assert cv["rms_mm"] == pytest.approx(j2["rms_mm"], rel=0.2)
+
+
+def test_missing_peer_venv_is_reported_without_installing(tmp_path):
+    env = ensure_peers(tmp_path / "no-venv", install=False)
+    assert env.python is None and not env.available("aniposelib")
+    assert "no-venv" in env.reason("aniposelib")
+    assert not (tmp_path / "no-venv").exists()
+
+
+def test_summary_marks_targets_from_json(tmp_path, monkeypatch):
+    runner = importlib.import_module("benchmarks.__main__")
+    monkeypatch.setattr(runner, "RAW_DIR", tmp_path)
+    targets = [
+        {"target": "t1 ≤ 1", "value": "0.5", "met": True, "ratio": 0.5},
+        {"target": "t2 ≥ 1", "value": "0.2", "met": False, "ratio": 0.2},
+    ]
+    (tmp_path / "bench_chain.json").write_text(json.dumps({"targets": targets}))
+    rows = runner.collect_targets()
+    assert [(r["issue"], r["met"], r["ratio"]) for r in rows] == [
+        (4, True, "0.50"),
+        (4, False, "0.20"),
+    ]
+    body = runner.summary_body(
+        {"chain": ("ok", 1.0)},
+        rows,
+        {"cpu": "x", "cores": 2, "python": "3", "versions": {}},
+        NO_PEER,
+        0.0,
+    )
+    assert "**missed**" in body and "| 4 | t1 ≤ 1 | 0.5 | met |" in body
+    assert "aniposelib unavailable: test: no peer venv" in body
