@@ -2,9 +2,10 @@
 
 The detector takes an array (never a path). It works in two passes:
 
-1. a coarse pass on a max-pooled copy of the image (factor ``DetectOptions.coarse_factor``)
-   finds candidate regions cheaply: max-pooling keeps every bright pixel, so even a 3 px
-   marker survives the downsampling;
+1. a coarse pass finds candidate regions cheaply: the pixels above the threshold are listed
+   and grouped in cells of ``DetectOptions.coarse_factor`` px (the same as labelling a
+   max-pooled image, so even a 3 px marker is kept), and the threshold itself comes from a
+   sparse sample;
 2. the exact work happens only in a small region of interest around each candidate, at full
    resolution: connected components, size and shape filters, the background level, and a
    grey-weighted centroid on background-subtracted intensities.
@@ -56,7 +57,7 @@ class DetectOptions:
     reject_below : float
         Blobs with an axis ratio below this are dropped as not being markers (streaks, edges).
     coarse_factor : int
-        Max-pooling factor of the coarse pass (1 disables it).
+        Cell size (px) in which the coarse pass groups bright pixels.
     margin_px : int
         Extra full-resolution pixels around each candidate region.
     fit : CentroidFit
@@ -201,60 +202,92 @@ def _otsu(values: np.ndarray) -> float:
     return lo + (k + 0.5) / scale
 
 
-def _pool(grey: np.ndarray, f: int) -> np.ndarray:
-    """Max-pool by ``f``: coarse pixel (i, j) is the max of full-res block [i·f, (i+1)·f)."""
-    import cv2
-
-    if f == 1:
-        return grey
-    pooled = cv2.dilate(grey, np.ones((f, f), np.uint8), anchor=(0, 0))
-    return np.ascontiguousarray(pooled[::f, ::f])
-
-
-def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1, *, pooled=None) -> float:
+def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1) -> float:
     """Automatic marker threshold for a greyscale image.
 
     The background level ``bg`` and noise ``σ`` come from the median and MAD of a sparse
-    sample; the level is the largest of Otsu's level (on the max-pooled image), ``bg + 6σ``
-    and ``bg + min_contrast·(max − bg)``, so that an image of pure noise yields no blobs.
+    sample; the level is the largest of Otsu's level (on every 4th pixel of every 4th row),
+    ``bg + 6σ`` and ``bg + min_contrast·(max − bg)``, so that an image of pure noise yields
+    no blobs.
 
     Parameters
     ----------
     grey : (H, W) array
         Any numeric dtype.
-    pooled : (h, w) array, optional
-        The max-pooled image if already computed (default: pooled by 4 here).
     """
-    if pooled is None:
-        pooled = _pool(np.ascontiguousarray(grey), 4 if min(grey.shape) >= 64 else 1)
+    import cv2
+
     step = max(1, int(np.sqrt(grey.size / 4096)))
     sample = grey[::step, ::step].astype(np.float32).ravel()
     bg = float(np.median(sample))
     sigma = 1.4826 * float(np.median(np.abs(sample - bg)))
-    top = float(pooled.max())
-    return max(_otsu(pooled), bg + 6.0 * sigma, bg + min_contrast * (top - bg))
+    _, top, _, _ = cv2.minMaxLoc(grey)
+    sub = np.ascontiguousarray(grey[::4, ::4]) if grey.size > 16384 else grey
+    return max(_otsu(sub), bg + 6.0 * sigma, bg + min_contrast * (float(top) - bg))
 
 
-def _coarse_regions(grey: np.ndarray, pooled: np.ndarray, level: float, f: int, margin: int):
-    """Boxes ``(x0, y0, x1, y1)`` (full-res, exclusive ends) around coarse candidates."""
+def _coarse_regions(grey: np.ndarray, level: float, f: int, margin: int) -> np.ndarray:
+    """Boxes ``(x0, y0, x1, y1)`` (full-res, exclusive ends) around bright regions.
+
+    The pixels above ``level`` are listed (``cv2.findNonZero``), binned into ``f × f`` cells,
+    and the cells grouped by 8-connectivity; each group's cells, grown by ``margin`` px, give
+    one box. This equals labelling a max-pooled image, without building one.
+    """
     import cv2
 
     h, w = grey.shape
-    mask = (pooled > level).view(np.uint8)
-    if not mask.any():
+    lvl = np.floor(level) if np.issubdtype(grey.dtype, np.integer) else level
+    pts = cv2.findNonZero(cv2.compare(grey, float(lvl), cv2.CMP_GT))
+    if pts is None:
         return np.zeros((0, 4), np.int64)
-    _, _, stats, _ = cv2.connectedComponentsWithStats(
-        np.ascontiguousarray(mask), connectivity=8, ltype=cv2.CV_32S
+    pts = pts.reshape(-1, 2)
+    wc, hc = (w + f - 1) // f, (h + f - 1) // f
+    cell = np.unique((pts[:, 1] // f).astype(np.int64) * wc + pts[:, 0] // f)
+    cy, cx = cell // wc, cell % wc
+    if len(cell) <= 1500:
+        # Group cells by 8-connectivity: propagate the smallest index over neighbour pairs.
+        # Neighbour pairs by looking up the 8 neighbouring cell ids in the sorted cell list.
+        ddx = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+        ddy = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+        nb = cell[:, None] + ddy * wc + ddx
+        valid = (cx[:, None] + ddx >= 0) & (cx[:, None] + ddx < wc)
+        pos = np.minimum(np.searchsorted(cell, nb), len(cell) - 1)
+        hit = valid & (cell[pos] == nb)
+        i, jj = np.nonzero(hit)
+        j = pos[i, jj]
+        lab = np.arange(len(cell))
+        while True:
+            new = lab.copy()
+            np.minimum.at(new, i, lab[j])
+            new = new[new]
+            if np.array_equal(new, lab):
+                break
+            lab = new
+        _, lab = np.unique(lab, return_inverse=True)
+        n = int(lab.max()) + 1
+    else:
+        coarse = np.zeros((hc, wc), np.uint8)
+        coarse[cy, cx] = 1
+        _, img_lab = cv2.connectedComponents(coarse, connectivity=8, ltype=cv2.CV_32S)
+        lab = img_lab[cy, cx] - 1
+        n = int(lab.max()) + 1
+    gx0 = np.full(n, np.iinfo(np.int64).max)
+    gy0 = gx0.copy()
+    gx1 = np.full(n, -1)
+    gy1 = gx1.copy()
+    np.minimum.at(gx0, lab, cx)
+    np.minimum.at(gy0, lab, cy)
+    np.maximum.at(gx1, lab, cx)
+    np.maximum.at(gy1, lab, cy)
+    return np.stack(
+        [
+            np.clip(gx0 * f - margin, 0, w),
+            np.clip(gy0 * f - margin, 0, h),
+            np.clip((gx1 + 1) * f + margin, 0, w),
+            np.clip((gy1 + 1) * f + margin, 0, h),
+        ],
+        axis=1,
     )
-    s = stats[1:].astype(np.int64)
-    x0 = s[:, 0] * f - margin
-    y0 = s[:, 1] * f - margin
-    x1 = (s[:, 0] + s[:, 2]) * f + margin
-    y1 = (s[:, 1] + s[:, 3]) * f + margin
-    boxes = np.stack(
-        [np.clip(x0, 0, w), np.clip(y0, 0, h), np.clip(x1, 0, w), np.clip(y1, 0, h)], axis=1
-    )
-    return boxes
 
 
 def _edge_points(patch: np.ndarray, level: float, support: np.ndarray) -> np.ndarray:
@@ -359,38 +392,11 @@ def _moments(w: np.ndarray):
     return s, cx, cy, ratio
 
 
-def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blobs:
-    """Find bright round blobs (markers) and their subpixel centres.
-
-    Parameters
-    ----------
-    image : (H, W) or (H, W, 3|4) array
-        8-bit, 16-bit or float; colour is converted to grey (BGR order, as OpenCV reads it).
-    options : DetectOptions, optional
-
-    Returns
-    -------
-    Blobs
-        Sorted by row then column of the centroid (reading order), N ≥ 0.
-
-    Raises
-    ------
-    ValueError
-        For an array that is not an image.
-    """
+def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, acc) -> None:
+    """Exact per-box measurement (all fits, merged-blob splitting); appends to ``acc``."""
     import cv2
 
-    opt = options or DetectOptions()
-    grey = _to_grey(image)
-    if grey.size == 0:
-        raise ValueError(f"image: empty array of shape {np.shape(image)}")
-    pooled = _pool(grey, opt.coarse_factor)
-    if opt.threshold is not None:
-        level = float(opt.threshold)
-    else:
-        level = auto_threshold(grey, opt.min_contrast, pooled=pooled)
-    boxes = _coarse_regions(grey, pooled, level, opt.coarse_factor, opt.margin_px)
-    cents, radii, peaks, areas, circs, merged = [], [], [], [], [], []
+    cents, radii, peaks, areas, circs, merged = acc
     kernel = np.ones((5, 5), np.uint8)  # grows a component by its 2 px anti-aliased rim
     for x0, y0, x1, y1 in boxes:
         patch = grey[y0:y1, x0:x1].astype(np.float64)
@@ -461,6 +467,136 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
                 areas.append(area / len(parts))
                 circs.append(r_)
                 merged.append(is_merged)
+
+
+def _measure_boxes_fast(grey, boxes, level: float, opt: DetectOptions, acc) -> np.ndarray:
+    """Weighted centroids of all boxes at once; returns a bool mask of boxes to redo exactly.
+
+    The boxes are pasted side by side into one strip (1 px apart), labelled in one call,
+    and each component's weights (its pixels plus a 2 px rim, minus other components) are
+    summed with ``np.bincount``. Boxes holding a blob that looks merged are left to
+    :func:`_measure_boxes`, which can split it.
+    """
+    import cv2
+
+    h_img, w_img = grey.shape
+    widths = boxes[:, 2] - boxes[:, 0]
+    heights = boxes[:, 3] - boxes[:, 1]
+    H = int(heights.max())
+    offs = np.concatenate([[0], np.cumsum(widths + 1)])
+    strip = np.zeros((H, int(offs[-1])), dtype=np.float64)
+    bgs = np.empty(len(boxes))
+    inside = np.zeros(strip.shape, dtype=bool)
+    for b, (x0, y0, x1, y1) in enumerate(boxes):
+        patch = grey[y0:y1, x0:x1]
+        ph, pw = patch.shape
+        strip[:ph, offs[b] : offs[b] + pw] = patch
+        inside[:ph, offs[b] : offs[b] + pw] = True
+        frame = np.sort(
+            np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]]), kind="stable"
+        )
+        bgs[b] = min(float(frame[len(frame) // 2]), level)
+    mask = ((strip > level) & inside).view(np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
+    redo = np.zeros(len(boxes), dtype=bool)
+    if n <= 1:
+        return redo
+    # Which box each component lies in, and whether it touches an inner box edge.
+    bx, by, bw, bh, area = (stats[1:, k].astype(np.int64) for k in range(5))
+    box_of = np.searchsorted(offs, bx, side="right") - 1
+    lx = bx - offs[box_of]
+    x0, y0, x1, y1 = (boxes[box_of, k] for k in range(4))
+    edge = ((lx == 0) & (x0 > 0)) | ((by == 0) & (y0 > 0))
+    edge |= ((lx + bw == widths[box_of]) & (x1 < w_img)) | (
+        (by + bh == heights[box_of]) & (y1 < h_img)
+    )
+    keep = ~edge & (area >= opt.min_area_px) & (area <= opt.max_area_px)
+    # Support: each pixel within 2 px (Chebyshev) of a component belongs to it (ties: the
+    # higher label), pixels above threshold to their own component.
+    grown = cv2.dilate(lab.astype(np.float32), np.ones((5, 5), np.uint8)).astype(np.int32)
+    owner = np.where(lab > 0, lab, grown)
+    owner[~inside] = 0
+    sel = owner > 0
+    o = owner[sel]
+    bg_px = bgs[np.searchsorted(offs, np.nonzero(sel)[1], side="right") - 1]
+    w = np.maximum(strip[sel] - bg_px, 0.0)
+    yy, xx = np.nonzero(sel)
+    xx = xx.astype(np.float64)
+    yy = yy.astype(np.float64)
+    m = n
+    s0 = np.bincount(o, w, m)
+    sx = np.bincount(o, w * xx, m)
+    sy = np.bincount(o, w * yy, m)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cx, cy = sx / s0, sy / s0
+        dx, dy = xx - cx[o], yy - cy[o]
+        cxx = np.bincount(o, w * dx * dx, m) / s0
+        cyy = np.bincount(o, w * dy * dy, m) / s0
+        cxy = np.bincount(o, w * dx * dy, m) / s0
+    tr, det = cxx + cyy, cxx * cyy - cxy * cxy
+    disc = np.sqrt(np.maximum(tr * tr / 4.0 - det, 0.0))
+    lmax, lmin = tr / 2.0 + disc, np.maximum(tr / 2.0 - disc, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(lmax > 0, np.sqrt(lmin / lmax), 1.0)
+    peak = np.zeros(m)
+    on = lab > 0
+    np.maximum.at(peak, lab[on], strip[on])
+    comp = np.arange(1, n)
+    ok = keep & (s0[comp] > 0) & (ratio[comp] >= opt.reject_below)
+    is_merged = ratio[comp] < opt.min_circularity
+    if opt.split_merged:
+        redo[np.unique(box_of[ok & is_merged])] = True
+        ok &= ~redo[box_of]
+    cents, radii, peaks, areas, circs, merged = acc
+    for j in np.nonzero(ok)[0]:
+        k = comp[j]
+        b = box_of[j]
+        height = max(peak[k] - bgs[b], 1e-12)
+        cents.append((cx[k] - offs[b] + boxes[b, 0], cy[k] + boxes[b, 1]))
+        radii.append(float(np.sqrt(s0[k] / height / np.pi)))
+        peaks.append(float(peak[k]))
+        areas.append(float(area[j]))
+        circs.append(float(ratio[k]))
+        merged.append(bool(is_merged[j]))
+    return redo
+
+
+def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blobs:
+    """Find bright round blobs (markers) and their subpixel centres.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3|4) array
+        8-bit, 16-bit or float; colour is converted to grey (BGR order, as OpenCV reads it).
+    options : DetectOptions, optional
+
+    Returns
+    -------
+    Blobs
+        Sorted by row then column of the centroid (reading order), N ≥ 0.
+
+    Raises
+    ------
+    ValueError
+        For an array that is not an image.
+    """
+
+    opt = options or DetectOptions()
+    grey = _to_grey(image)
+    if grey.size == 0:
+        raise ValueError(f"image: empty array of shape {np.shape(image)}")
+    if opt.threshold is not None:
+        level = float(opt.threshold)
+    else:
+        level = auto_threshold(grey, opt.min_contrast)
+    boxes = _coarse_regions(grey, level, opt.coarse_factor, opt.margin_px)
+    acc = ([], [], [], [], [], [])
+    if opt.fit is CentroidFit.WEIGHTED and len(boxes):
+        redo = _measure_boxes_fast(grey, boxes, level, opt, acc)
+        _measure_boxes(grey, boxes[redo], level, opt, acc)
+    else:
+        _measure_boxes(grey, boxes, level, opt, acc)
+    cents, radii, peaks, areas, circs, merged = acc
     if not cents:
         return Blobs.empty(level)
     c = np.asarray(cents, dtype=np.float64)
