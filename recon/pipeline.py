@@ -414,6 +414,7 @@ def reconstruct(
         rate_hz=rate,
         residuals=lab.residual_px,
         filled=np.zeros(lab.positions.shape[:2], bool),
+        n_cameras=lab.n_views,
         source=cap.root,
     )
     traj = measured

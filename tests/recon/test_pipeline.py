@@ -73,6 +73,9 @@ def test_folder_capture_outputs_and_corrupt_frame(scene, tmp_path):
     assert {p.name for p in out} == {"trial.c3d", "trial.trc", "trial.csv", "trial.summary.json"}
     back = read_trajectory(tmp_path / "trial.trc")
     np.testing.assert_allclose(back.positions, res.trajectory.positions, atol=1e-5)
+    c3d = read_trajectory(tmp_path / "trial.c3d")
+    assert c3d.n_cameras is not None and c3d.n_cameras[5].max() == 3
+    assert c3d.residuals is not None and np.nanmax(c3d.residuals) < 0.1
     summary = json.loads((tmp_path / "trial.summary.json").read_text())
     assert summary["skipped"][0]["camera"] == "cam2" and summary["n_frames"] == 12
 
