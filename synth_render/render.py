@@ -349,7 +349,8 @@ class RigRenderer:
         out = []
         for c, (view, node) in enumerate(zip(self.views, self._cam_nodes, strict=True)):
             roi = self._roi(c, corners) if self.options.crop else None
-            out.append(view.resample(self._render_pinhole(view, node, roi)))
+            image = self._render_pinhole(view, node, roi)
+            out.append(view.resample(image, roi, float(self._background)))
         return out
 
     def _world_corners(self, t: int) -> np.ndarray:
@@ -389,17 +390,12 @@ class RigRenderer:
         return (x0, y0, w, h)
 
     def _render_pinhole(self, view: PinholeView, node, roi) -> np.ndarray:
-        """The fine pinhole image ``(s·h_p, s·w_p)`` float32, rendered only inside ``roi``."""
+        """The fine pinhole image float32: all of it, ``(s·h_p, s·w_p)``, or, with ``roi``
+        ``(x0, y0, w, h)``, only that window ``(h, w)``."""
         s = self.options.supersample
-        W, H = view.size[0] * s, view.size[1] * s
-        if roi is None:
-            roi = (0, 0, W, H)
-        x0, y0, w, h = roi
-        canvas = None
-        if (w, h) != (W, H):
-            canvas = np.full((H, W), self._background, np.float32)
-            if w == 0 or h == 0:
-                return canvas
+        x0, y0, w, h = roi if roi is not None else (0, 0, view.size[0] * s, view.size[1] * s)
+        if w == 0 or h == 0:
+            return np.zeros((0, 0), np.float32)
         cam = node.camera
         cx, cy = self._full_cxcy[id(node)]
         cam.cx, cam.cy = cx - x0, cy - y0
@@ -408,11 +404,7 @@ class RigRenderer:
         self._scene.main_camera_node = node
         color, _ = self._renderer.render(self._scene, flags=self._flags)
         grey = color if color.ndim == 2 else color[..., 0]
-        grey = grey.astype(np.float32) * np.float32(1.0 / 255.0)
-        if canvas is None:
-            return grey
-        canvas[y0 : y0 + h, x0 : x0 + w] = grey
-        return canvas
+        return grey.astype(np.float32) * np.float32(1.0 / 255.0)
 
     def close(self) -> None:
         if self._renderer is not None:
