@@ -480,22 +480,31 @@ def _measure_boxes_fast(grey, boxes, level: float, opt: DetectOptions, acc) -> n
     import cv2
 
     h_img, w_img = grey.shape
+    B = len(boxes)
     widths = boxes[:, 2] - boxes[:, 0]
     heights = boxes[:, 3] - boxes[:, 1]
     H = int(heights.max())
-    offs = np.concatenate([[0], np.cumsum(widths + 1)])
-    strip = np.zeros((H, int(offs[-1])), dtype=np.float64)
-    bgs = np.empty(len(boxes))
-    inside = np.zeros(strip.shape, dtype=bool)
-    for b, (x0, y0, x1, y1) in enumerate(boxes):
-        patch = grey[y0:y1, x0:x1]
-        ph, pw = patch.shape
-        strip[:ph, offs[b] : offs[b] + pw] = patch
-        inside[:ph, offs[b] : offs[b] + pw] = True
-        frame = np.sort(
-            np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]]), kind="stable"
-        )
-        bgs[b] = min(float(frame[len(frame) // 2]), level)
+    Sw = int(widths.max()) + 1  # tile width, with at least one empty separator column
+    cols = np.arange(Sw)
+    rows = np.arange(H)
+    xs = np.minimum(boxes[:, 0, None] + cols, w_img - 1)
+    ys = np.minimum(boxes[:, 1, None] + rows, h_img - 1)
+    tiles = grey[ys[:, :, None], xs[:, None, :]].astype(np.float64)  # (B, H, Sw)
+    in_x = cols[None, :] < widths[:, None]
+    in_y = rows[None, :] < heights[:, None]
+    inside_t = in_y[:, :, None] & in_x[:, None, :]
+    # Background: median of each box's outer frame.
+    frame = inside_t & (
+        (rows[None, :, None] == 0)
+        | (rows[None, :, None] == heights[:, None, None] - 1)
+        | (cols[None, None, :] == 0)
+        | (cols[None, None, :] == widths[:, None, None] - 1)
+    )
+    vals = np.sort(np.where(frame, tiles, np.inf).reshape(B, -1), axis=1)
+    bgs = np.minimum(vals[np.arange(B), frame.sum(axis=(1, 2)) // 2], level)
+    strip = np.ascontiguousarray(tiles.transpose(1, 0, 2).reshape(H, B * Sw))
+    inside = inside_t.transpose(1, 0, 2).reshape(H, B * Sw)
+    offs = np.arange(B + 1) * Sw
     mask = ((strip > level) & inside).view(np.uint8)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
     redo = np.zeros(len(boxes), dtype=bool)
@@ -503,7 +512,7 @@ def _measure_boxes_fast(grey, boxes, level: float, opt: DetectOptions, acc) -> n
         return redo
     # Which box each component lies in, and whether it touches an inner box edge.
     bx, by, bw, bh, area = (stats[1:, k].astype(np.int64) for k in range(5))
-    box_of = np.searchsorted(offs, bx, side="right") - 1
+    box_of = bx // Sw
     lx = bx - offs[box_of]
     x0, y0, x1, y1 = (boxes[box_of, k] for k in range(4))
     edge = ((lx == 0) & (x0 > 0)) | ((by == 0) & (y0 > 0))
@@ -518,9 +527,8 @@ def _measure_boxes_fast(grey, boxes, level: float, opt: DetectOptions, acc) -> n
     owner[~inside] = 0
     sel = owner > 0
     o = owner[sel]
-    bg_px = bgs[np.searchsorted(offs, np.nonzero(sel)[1], side="right") - 1]
-    w = np.maximum(strip[sel] - bg_px, 0.0)
     yy, xx = np.nonzero(sel)
+    w = np.maximum(strip[sel] - bgs[xx // Sw], 0.0)
     xx = xx.astype(np.float64)
     yy = yy.astype(np.float64)
     m = n
@@ -548,16 +556,15 @@ def _measure_boxes_fast(grey, boxes, level: float, opt: DetectOptions, acc) -> n
         redo[np.unique(box_of[ok & is_merged])] = True
         ok &= ~redo[box_of]
     cents, radii, peaks, areas, circs, merged = acc
-    for j in np.nonzero(ok)[0]:
-        k = comp[j]
-        b = box_of[j]
-        height = max(peak[k] - bgs[b], 1e-12)
-        cents.append((cx[k] - offs[b] + boxes[b, 0], cy[k] + boxes[b, 1]))
-        radii.append(float(np.sqrt(s0[k] / height / np.pi)))
-        peaks.append(float(peak[k]))
-        areas.append(float(area[j]))
-        circs.append(float(ratio[k]))
-        merged.append(bool(is_merged[j]))
+    k = comp[ok]
+    b = box_of[ok]
+    height = np.maximum(peak[k] - bgs[b], 1e-12)
+    cents.extend(zip(cx[k] - offs[b] + boxes[b, 0], cy[k] + boxes[b, 1], strict=True))
+    radii.extend(np.sqrt(s0[k] / height / np.pi).tolist())
+    peaks.extend(peak[k].tolist())
+    areas.extend(area[ok].astype(np.float64).tolist())
+    circs.extend(ratio[k].tolist())
+    merged.extend(is_merged[ok].tolist())
     return redo
 
 
