@@ -67,6 +67,10 @@ def plan(quick: bool, repeats: int | None, peers) -> list[tuple[str, str, list[s
             ["--frames", "2", "--repeats", str(repeats or 1)] if quick else r,
         ),
     ]
+    # jcor demo takes about two minutes itself: full runs only
+    steps.append(
+        ("demo", "benchmarks.bench_demo", None if quick else ["--repeats", str(repeats or 1)])
+    )
     # Benchmarks other engineers may add (issue 4's bench_recon / bench_detect): run them with
     # their defaults, or with --quick when they take it.
     for extra in ("bench_recon", "bench_detect"):
@@ -163,10 +167,10 @@ def collect_targets() -> list[dict]:
                         "bench_calib",
                     )
                 )
-    for name in ("bench_detect_peers", "bench_chain"):
+    for issue, name in ((4, "bench_detect_peers"), (4, "bench_chain"), (6, "bench_demo")):
         raw = _load(name)
         for t in (raw or {}).get("targets", []):
-            rows.append(_row(4, t["target"], t["value"], t["met"], f"{t['ratio']:.2f}", name))
+            rows.append(_row(issue, t["target"], t["value"], t["met"], f"{t['ratio']:.2f}", name))
     ren = _load("bench_render")
     if ren:
         rows.append(
@@ -204,7 +208,8 @@ def summary_body(results: dict, targets: list[dict], info: dict, peers, started:
         "Written by `python -m benchmarks` from the JSON files in `benchmarks/results/` "
         f"(total run time {time.perf_counter() - started:.0f} s). Ratios: measured ÷ target; "
         "for an upper bound (≤) below 1 meets it, for a lower bound (≥) above 1 does. Issue 6's "
-        "end-to-end targets are measured by `jcor validate` (its report), not here.\n\n"
+        "accuracy targets belong to `jcor validate` on the default scene (its report); the "
+        "demo rows here are the small demo scene's.\n\n"
         f"{machine_line(info)}\n\n{tab}\n\n"
         + "\n".join(peer_lines)
         + "\n\nBenchmarks in this run:\n\n"
@@ -237,7 +242,7 @@ def main(argv=None) -> int:
         if only and key not in only:
             continue
         if argv_ is None:
-            results[key] = ("skipped in --quick (takes no --quick)", 0.0)
+            results[key] = ("skipped in --quick", 0.0)
             continue
         log.info("== %s: python -m %s %s", key, module, " ".join(argv_))
         t0 = time.perf_counter()

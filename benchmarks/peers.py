@@ -30,6 +30,13 @@ HERE = Path(__file__).resolve().parent
 DEFAULT_VENV = HERE / ".peer-venv"
 PEER_PACKAGES = ("aniposelib",)
 INSTALL_TIMEOUT_S = 1200
+POSE2SIM_NOTE = (
+    "not installed by default: pose2sim 0.10 resolves from PyPI, but pulls opencv-python next "
+    "to aniposelib's opencv-contrib-python (one cv2 overwrites the other), PySide6, OpenSim, "
+    "openvino and onnxruntime; and its calibration and triangulation run on a project folder "
+    "(Config.toml, pose-estimation JSON per frame), not on arrays, so no stage here can feed it "
+    "the same inputs. `python -m benchmarks.peers --pose2sim` tries the install"
+)
 
 
 @dataclass(frozen=True)
@@ -162,7 +169,7 @@ def ensure_peers(
         if err is not None:
             problems[pkg] = f"{pkg} installed but does not import: {err}"
     if not pose2sim:
-        problems.setdefault("pose2sim", "not attempted (run with --pose2sim)")
+        problems.setdefault("pose2sim", POSE2SIM_NOTE)
     return PeerEnv(py, _versions(py), problems)
 
 
