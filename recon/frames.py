@@ -254,8 +254,7 @@ def open_capture(
             )
             if not files:
                 raise InputFileError(
-                    f"camera {name}: folder {folder} holds no images "
-                    f"({', '.join(s.lstrip('.').upper() for s in IMAGE_SUFFIXES[:4])})"
+                    f"camera {name}: folder {folder} holds no images (PNG, TIFF, JPEG or BMP)"
                 )
             streams.append(CameraStream(name, SourceKind.IMAGES, folder, tuple(files), len(files)))
         else:
