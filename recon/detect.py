@@ -206,7 +206,7 @@ def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1) -> float:
     """Automatic marker threshold for a greyscale image.
 
     The background level ``bg`` and noise ``σ`` come from the median and MAD of a sparse
-    sample; the level is the largest of Otsu's level (on every 4th pixel of every 4th row),
+    sample; the level is the largest of Otsu's level (on every 8th pixel of every 8th row),
     ``bg + 6σ`` and ``bg + min_contrast·(max − bg)``, so that an image of pure noise yields
     no blobs.
 
@@ -217,12 +217,14 @@ def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1) -> float:
     """
     import cv2
 
-    step = max(1, int(np.sqrt(grey.size / 4096)))
+    step = max(1, int(np.sqrt(grey.size / 2048)))
     sample = grey[::step, ::step].astype(np.float32).ravel()
-    bg = float(np.median(sample))
-    sigma = 1.4826 * float(np.median(np.abs(sample - bg)))
+    half = sample.size // 2
+    bg = float(np.partition(sample, half)[half])
+    dev = np.abs(sample - bg)
+    sigma = 1.4826 * float(np.partition(dev, half)[half])
     _, top, _, _ = cv2.minMaxLoc(grey)
-    sub = np.ascontiguousarray(grey[::4, ::4]) if grey.size > 16384 else grey
+    sub = np.ascontiguousarray(grey[::8, ::8]) if grey.size > 65536 else grey
     return max(_otsu(sub), bg + 6.0 * sigma, bg + min_contrast * (float(top) - bg))
 
 
@@ -271,14 +273,12 @@ def _coarse_regions(grey: np.ndarray, level: float, f: int, margin: int) -> np.n
         _, img_lab = cv2.connectedComponents(coarse, connectivity=8, ltype=cv2.CV_32S)
         lab = img_lab[cy, cx] - 1
         n = int(lab.max()) + 1
-    gx0 = np.full(n, np.iinfo(np.int64).max)
-    gy0 = gx0.copy()
-    gx1 = np.full(n, -1)
-    gy1 = gx1.copy()
-    np.minimum.at(gx0, lab, cx)
-    np.minimum.at(gy0, lab, cy)
-    np.maximum.at(gx1, lab, cx)
-    np.maximum.at(gy1, lab, cy)
+    order = np.argsort(lab, kind="stable")
+    starts = np.searchsorted(lab[order], np.arange(n))
+    gx0 = np.minimum.reduceat(cx[order], starts)
+    gy0 = np.minimum.reduceat(cy[order], starts)
+    gx1 = np.maximum.reduceat(cx[order], starts)
+    gy1 = np.maximum.reduceat(cy[order], starts)
     return np.stack(
         [
             np.clip(gx0 * f - margin, 0, w),
