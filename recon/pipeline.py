@@ -492,9 +492,22 @@ def write_result(result: ReconResult, outputs: Sequence[str | os.PathLike]) -> l
     if outputs:
         first = Path(outputs[0])
         js = first.with_name(first.stem + ".summary.json")
-        text = json.dumps(result.summary.to_dict(), indent=2, default=_json_default)
+        text = json.dumps(
+            _finite(result.summary.to_dict()), indent=2, default=_json_default, allow_nan=False
+        )
         written.append(write_text_atomic(js, text + "\n"))
     return written
+
+
+def _finite(o):
+    """NaN/inf floats to None (strict JSON), recursively."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_finite(v) for v in o]
+    if isinstance(o, float | np.floating) and not np.isfinite(o):
+        return None
+    return o
 
 
 def _json_default(o):

@@ -135,3 +135,25 @@ def test_process_pool_on_a_folder_capture(scene, tmp_path):
     a = reconstruct(cap, rig, ms, OPT)
     b = reconstruct(cap, rig, ms, ReconOptions(progress=False, workers=2, chunk_frames=3))
     np.testing.assert_array_equal(a.measured.positions, b.measured.positions)
+
+
+def test_video_capture(scene, tmp_path):
+    import cv2
+
+    rig, ms, X, frames = scene
+    cap = tmp_path / "cap"
+    cap.mkdir()
+    for name, imgs in frames.items():
+        vw = cv2.VideoWriter(
+            str(cap / f"{name}.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 60.0, (640, 480), False
+        )
+        if not vw.isOpened():
+            pytest.skip("this OpenCV build cannot write MJPG AVI")
+        for im in imgs:
+            vw.write(im)
+        vw.release()
+    res = reconstruct(cap, rig, ms, OPT)
+    assert res.trajectory.rate_hz == 60.0 and res.trajectory.n_frames == 12
+    err = np.linalg.norm(res.measured.positions - X, axis=-1)
+    assert np.sqrt(np.nanmean(err**2)) < 0.5  # lossy JPEG frames
+    assert res.summary.unlabelled_points == 0
