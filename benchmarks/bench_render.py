@@ -52,6 +52,14 @@ def fps_reused(scene: Scene, n_frames: int) -> float:
         return n_frames / (time.perf_counter() - t0)
 
 
+def setup_s(scene: Scene, n_frames: int) -> float:
+    """Seconds to build a renderer: context, meshes, distortion maps (reported as 1/s)."""
+    rig, bodies = _setup(scene, n_frames)
+    t0 = time.perf_counter()
+    with RigRenderer(rig, bodies, scene.render):
+        return 1.0 / (time.perf_counter() - t0)
+
+
 def fps_fresh(scene: Scene, n_frames: int) -> float:
     """Baseline: a new context, scene and distortion maps for every frame."""
     rig, bodies = _setup(scene, n_frames)
@@ -95,6 +103,7 @@ def main(argv=None) -> int:
         ("baseline: full-frame raster", "no", 1, True, False, fps_reused),
         ("cropped, no distortion remap", "no", 2, False, True, fps_reused),
         ("baseline: fresh renderer per frame", "no", 2, True, True, fps_fresh),
+        ("renderer setup (context, meshes, maps): 1/s", "no", 2, True, True, setup_s),
         ("full path to PNG (noise, encode, write)", "no", 2, True, True, fps_to_png),
         ("full path to PNG (noise, encode, write)", "yes", 2, True, True, fps_to_png),
     ]

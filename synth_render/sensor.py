@@ -49,5 +49,5 @@ def expose(image, options: SensorOptions, rng: np.random.Generator) -> np.ndarra
     if options.black_level > 0:
         img = img + np.float32(options.black_level)
     if options.noise_sd > 0:
-        img = img + rng.normal(0.0, options.noise_sd, size=img.shape).astype(np.float32)
+        img += np.float32(options.noise_sd) * rng.standard_normal(img.shape, dtype=np.float32)
     return np.clip(np.rint(img), 0, 255).astype(np.uint8)
