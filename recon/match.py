@@ -161,6 +161,8 @@ def match_points(
     P = geometry.cam_from_world
     # 1. Pairwise candidates by epipolar distance, triangulated from two views.
     hyp_cams: list[np.ndarray] = []
+    hyp_pts: list[np.ndarray] = []
+    R = P[:, :, :3]
     for i in range(C):
         for j in range(i + 1, C):
             if len(obs[i]) == 0 or len(obs[j]) == 0:
@@ -169,19 +171,34 @@ def match_points(
             ai, bj = np.nonzero(d <= opt.epipolar_tol_px)
             if ai.size == 0:
                 continue
-            h = np.full((ai.size, C), -1, dtype=np.int64)
-            h[:, i], h[:, j] = ai, bj
+            # Two-view point: midpoint of the closest approach of the two rays.
+            di = np.column_stack([obs[i][ai], np.ones(ai.size)]) @ R[i]  # R^T x, row-wise
+            dj = np.column_stack([obs[j][bj], np.ones(bj.size)]) @ R[j]
+            w0 = geometry.centers[i] - geometry.centers[j]
+            a, b, c = (di * di).sum(1), (di * dj).sum(1), (dj * dj).sum(1)
+            e, f = di @ w0, dj @ w0
+            den = a * c - b * b
+            ok = den > 1e-12 * a * c
+            with np.errstate(divide="ignore", invalid="ignore"):
+                si = (b * f - c * e) / den
+                tj = (a * f - b * e) / den
+            ok &= (si > 0) & (tj > 0)  # in front of both cameras
+            if not ok.any():
+                continue
+            X = 0.5 * (
+                geometry.centers[i]
+                + si[ok, None] * di[ok]
+                + geometry.centers[j]
+                + tj[ok, None] * dj[ok]
+            )
+            h = np.full((int(ok.sum()), C), -1, dtype=np.int64)
+            h[:, i], h[:, j] = ai[ok], bj[ok]
             hyp_cams.append(h)
+            hyp_pts.append(X)
     if not hyp_cams:
         return FramePoints.empty(C)
     H = np.concatenate(hyp_cams)
-    X2 = triangulate_dlt(P, _gather(obs, H))
-    # In front of the two cameras.
-    depth = np.einsum("cij,nj->nci", P[:, :, :3], X2)[..., 2] + P[None, :, 2, 3]
-    front = np.all((depth > 0) | (H < 0), axis=1) & np.isfinite(X2).all(axis=1)
-    H, X2, depth = H[front], X2[front], depth[front]
-    if len(H) == 0:
-        return FramePoints.empty(C)
+    X2 = np.concatenate(hyp_pts)
     # 2. Support from the other views.
     for k in range(C):
         if len(obs[k]) == 0:

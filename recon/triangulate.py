@@ -210,13 +210,13 @@ def refine_points(cam_from_world, focal_px, xy, points, iterations: int = 6):
         dp[..., 0, 2] = -Xc[..., 0] * inv_z**2
         dp[..., 1, 2] = -Xc[..., 1] * inv_z**2
         J = np.einsum("cnij,cjk->cnik", dp, R) * w[:, valid, :, None]  # (C, n, 2, 3)
-        J = np.nan_to_num(J)
-        r = np.nan_to_num(r)
+        if not (np.isfinite(J).all() and np.isfinite(r).all()):
+            J, r = np.nan_to_num(J), np.nan_to_num(r)
         JtJ = np.einsum("cnij,cnik->njk", J, J) + 1e-12 * np.eye(3)
         Jtr = np.einsum("cnij,cni->nj", J, r)
         delta = np.linalg.solve(JtJ, -Jtr[..., None])[..., 0]
         X[valid] = Xv + delta
-        if np.abs(delta).max() < 1e-10:
+        if np.abs(delta).max() < 1e-7:  # mm
             break
     rms = _rms(reprojection_errors_px(P, f, obs, X), seen)
     rms[~valid] = np.nan
