@@ -119,6 +119,7 @@ def main(argv=None) -> int:
                 skin,
                 str(ss),
                 "yes" if dist else "no",
+                "yes" if crop else "no",
                 f"{med:.2f} ± {spread:.2f}",
                 f"{1000 / med:.0f}",
             ]
@@ -129,6 +130,7 @@ def main(argv=None) -> int:
                 "skin": skin,
                 "supersample": ss,
                 "distortion": dist,
+                "crop": crop,
                 "fps_runs": runs,
                 "fps_median": med,
             }
