@@ -7,8 +7,9 @@
 Each benchmark records its own section of RESULTS.md (and results/<name>.json). The last
 section, "Targets", is rebuilt from those JSON files: every target from issues 2-6 that a
 benchmark measures, marked met or missed, with the ratio of the measured figure to the
-target. Peers (aniposelib) run in a separate venv made by ``benchmarks.peers`` on first use.
-A benchmark that fails is reported in the summary and does not stop the others.
+target. Peers (aniposelib) run in a separate venv made by ``benchmarks.peers`` on first use;
+Pose2Sim (a venv of its own) is used when present and installed with ``--pose2sim``. A
+benchmark that fails is reported in the summary and does not stop the others.
 """
 
 from __future__ import annotations
@@ -186,7 +187,9 @@ def collect_targets() -> list[dict]:
     return rows
 
 
-def summary_body(results: dict, targets: list[dict], info: dict, peers, started: float) -> str:
+def summary_body(
+    results: dict, targets: list[dict], info: dict, peers, started: float, pose2sim=None
+) -> str:
     rows = []
     for t in targets:
         mark = "–" if t["met"] is None else ("met" if t["met"] else "**missed**")
@@ -197,13 +200,18 @@ def summary_body(results: dict, targets: list[dict], info: dict, peers, started:
     runs = []
     for key, (status, secs) in results.items():
         runs.append([key, status, f"{secs:.0f}"])
-    peer_lines = [
-        f"- peer venv: {peers.python or 'none'} ("
-        + ", ".join(f"{k} {v}" for k, v in peers.versions.items())
-        + ")"
-    ]
-    for pkg, why in peers.problems.items():
-        peer_lines.append(f"- {pkg} unavailable: {why}")
+    peer_lines = []
+    for env in (peers, pose2sim):
+        if env is None:
+            continue
+        if env.python is not None:
+            peer_lines.append(
+                f"- peer venv: `{env.python}` ("
+                + ", ".join(f"{k} {v}" for k, v in env.versions.items())
+                + ")"
+            )
+        for pkg, why in env.problems.items():
+            peer_lines.append(f"- {pkg} unavailable: {why}")
     return (
         "Written by `python -m benchmarks` from the JSON files in `benchmarks/results/` "
         f"(total run time {time.perf_counter() - started:.0f} s). Ratios: measured ÷ target; "
@@ -224,13 +232,17 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=None, help="override every benchmark's repeats")
     ap.add_argument("--only", default=None, help="comma-separated keys (e.g. triangulate,chain)")
     ap.add_argument("--no-install", action="store_true", help="do not create the peer venv")
+    ap.add_argument(
+        "--pose2sim", action="store_true", help="install Pose2Sim (its own venv) if missing"
+    )
     ap.add_argument("--list", action="store_true", help="list the benchmarks and exit")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     started = time.perf_counter()
-    from benchmarks.peers import ensure_peers
+    from benchmarks.peers import ensure_peers, ensure_pose2sim
 
     peers = ensure_peers(install=not args.no_install)
+    pose2sim = ensure_pose2sim(install=args.pose2sim and not args.no_install)
     steps = plan(args.quick, args.repeats, peers)
     if args.list:
         for key, module, argv_ in steps:
@@ -258,7 +270,7 @@ def main(argv=None) -> int:
         log.info("== %s: %s in %.0f s", key, status, results[key][1])
     info = machine_info()
     targets = collect_targets()
-    body = summary_body(results, targets, info, peers, started)
+    body = summary_body(results, targets, info, peers, started, pose2sim)
     record(
         "summary",
         SUMMARY_TITLE,

@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 
-from benchmarks.peers import ensure_peers, run_peer
+from benchmarks.peers import ensure_peers, ensure_pose2sim, run_peer
 from benchmarks.record import machine_info, machine_line, markdown_table, record
 from benchmarks.timing import Timing, fmt_ratio, timed
 
@@ -72,6 +72,56 @@ for label, fast in (("default", False), ("fast", True)):
 np.savez(sys.argv[2], **out)
 """
 
+POSE2SIM_SCRIPT = r"""
+import sys, time
+import numpy as np
+import cv2
+from Pose2Sim.common import weighted_triangulation
+
+d = np.load(sys.argv[1])
+C = d["K"].shape[0]
+obs = d["obs"]
+n_batch, repeats = int(d["n_batch"]), int(d["repeats"])
+per_call, frames = int(d["per_call"]), int(d["frames"])
+# As Pose2Sim's triangulation does with undistort_points: undistort to the optimal new camera
+# matrix, and project with P = optim_K [R | t] (Pose2Sim.common.computeP(undistort=True)).
+optK, P = [], []
+for c in range(C):
+    size = [int(v) for v in d["sizes"][c]]
+    K2 = cv2.getOptimalNewCameraMatrix(d["K"][c], d["dist"][c], size, 1, size)[0]
+    R = cv2.Rodrigues(d["rvec"][c])[0]
+    optK.append(K2)
+    P.append(np.block([K2, np.zeros((3, 1))]) @ np.block([[R, d["tvec"][c].reshape(3, 1)],
+                                                        [np.zeros(3), 1.0]]))
+
+
+def triangulate(sel):
+    und = [cv2.undistortPoints(obs[c, sel].reshape(-1, 1, 2), d["K"][c], d["dist"][c], None,
+                               optK[c]).reshape(-1, 2) for c in range(C)]
+    like = np.ones(C)
+    return np.array([weighted_triangulation(P, [u[n, 0] for u in und], [u[n, 1] for u in und],
+                                            like)[:3] for n in range(und[0].shape[0])])
+
+
+def per_frame():
+    return np.concatenate([triangulate(slice(k * per_call, (k + 1) * per_call))
+                           for k in range(frames)])
+
+
+out = {}
+for label, fn in (("batch", lambda: triangulate(slice(0, n_batch))), ("frame", per_frame)):
+    fn()
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        X = fn()
+        runs.append(time.perf_counter() - t0)
+    out[label + "_runs_s"] = np.array(runs)
+    out[label + "_points"] = X
+np.savez(sys.argv[2], **out)
+"""
+POSE2SIM_BATCH = 5000  # Pose2Sim triangulates point by point in Python: time a subset
+
 
 def make_observations(n_points: int, noise_px: float, seed: int):
     """The rig (4 cameras), (N, 3) truth in mm and (C, N, 2) noisy distorted pixels."""
@@ -119,7 +169,15 @@ def _per_frame(fn, cams, px, frames: int):
     )
 
 
-def run(points: int, noise_px: float, repeats: int, frames: int, seed: int = 11, peers=None):
+def run(
+    points: int,
+    noise_px: float,
+    repeats: int,
+    frames: int,
+    seed: int = 11,
+    peers=None,
+    pose2sim=None,
+):
     """All methods on one set of observations; returns the raw figures.
 
     Two modes: ``batch`` triangulates all ``points`` in one call; ``per frame`` makes
@@ -134,11 +192,12 @@ def run(points: int, noise_px: float, repeats: int, frames: int, seed: int = 11,
     n_frame_pts = PER_CALL * frames
     methods: dict[str, dict] = {}
 
-    def add(name, views, mode, timing: Timing | None, est, note=""):
+    def add(name, views, mode, timing: Timing | None, est, note="", n=None):
         entry = {"method": name, "views": views, "mode": mode, "note": note}
-        n = points if mode == "batch" else n_frame_pts
+        if n is None:
+            n = points if mode == "batch" else n_frame_pts
         if timing is not None:
-            rms, mx, frac = _errors(est, X[:n])
+            rms, mx, frac = _errors(est, X[: len(est)])
             rate, spread = timing.rate(n)
             entry.update(
                 runs_s=list(timing.runs_s),
@@ -197,6 +256,34 @@ def run(points: int, noise_px: float, repeats: int, frames: int, seed: int = 11,
         for name in names:
             for mode in ("batch", "per frame"):
                 add(name, 4, mode, None, None, f"peer unavailable: {peers.reason('aniposelib')}")
+    p2s = pose2sim or ensure_pose2sim()
+    name = "Pose2Sim weighted_triangulation"
+    common = {
+        "K": np.stack([c.K for c in cams]),
+        "dist": np.stack([c.dist for c in cams]),
+        "rvec": np.stack([c.cam_from_world.rvec for c in cams]),
+        "tvec": np.stack([c.cam_from_world.translation for c in cams]),
+        "sizes": np.array([c.size for c in cams]),
+        "obs": px,
+        "repeats": repeats,
+        "per_call": PER_CALL,
+        "frames": frames,
+    }
+    n_batch = min(points, POSE2SIM_BATCH)
+    if p2s.available("pose2sim"):
+        try:
+            out = run_peer(p2s, POSE2SIM_SCRIPT, {**common, "n_batch": n_batch})
+            t = Timing(tuple(float(v) for v in out["batch_runs_s"]))
+            note = f"first {n_batch:,} points (a Python loop per point)"
+            add(name, 4, "batch", t, out["batch_points"], note, n=n_batch)
+            t = Timing(tuple(float(v) for v in out["frame_runs_s"]))
+            add(name, 4, "per frame", t, out["frame_points"])
+        except RuntimeError as exc:
+            for mode in ("batch", "per frame"):
+                add(name, 4, mode, None, None, f"peer unavailable: {exc}")
+    else:
+        for mode in ("batch", "per frame"):
+            add(name, 4, mode, None, None, f"peer unavailable: {p2s.reason('pose2sim')}")
     return {
         "points": points,
         "frames": frames,
@@ -205,6 +292,7 @@ def run(points: int, noise_px: float, repeats: int, frames: int, seed: int = 11,
         "repeats": repeats,
         "methods": methods,
         "peer_versions": peers.versions,
+        "pose2sim_versions": p2s.versions,
     }
 
 
@@ -274,6 +362,8 @@ def main(argv=None) -> int:
         "points, as a reconstruction calls it frame by frame.\n\n"
         f"{machine_line(raw['machine'])} Peer venv: "
         + ", ".join(f"{k} {v}" for k, v in raw["peer_versions"].items())
+        + "; Pose2Sim venv: "
+        + (", ".join(f"{k} {v}" for k, v in raw["pose2sim_versions"].items()) or "none")
         + f".\n\n{tab}\n"
     )
     if not args.no_record:

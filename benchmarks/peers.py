@@ -1,4 +1,4 @@
-"""The peer environment: a separate venv with aniposelib (and, if it installs, Pose2Sim).
+"""The peer environment: a separate venv with aniposelib, and one for Pose2Sim on request.
 
 aniposelib pins its own OpenCV build (non-headless ``opencv-contrib-python``) and may want other
 numpy/OpenCV versions than jcor, so peers live in their own venv, made here from PyPI with pip,
@@ -31,11 +31,8 @@ DEFAULT_VENV = HERE / ".peer-venv"
 PEER_PACKAGES = ("aniposelib",)
 INSTALL_TIMEOUT_S = 1200
 POSE2SIM_NOTE = (
-    "not installed by default: pose2sim 0.10 resolves from PyPI, but pulls opencv-python next "
-    "to aniposelib's opencv-contrib-python (one cv2 overwrites the other), PySide6, OpenSim, "
-    "openvino and onnxruntime; and its calibration and triangulation run on a project folder "
-    "(Config.toml, pose-estimation JSON per frame), not on arrays, so no stage here can feed it "
-    "the same inputs. `python -m benchmarks.peers --pose2sim` tries the install"
+    "not installed (install on request: `python -m benchmarks.peers --pose2sim`; it pulls "
+    "opencv-python, PySide6, OpenSim, openvino and onnxruntime, so it gets a venv of its own)"
 )
 
 
@@ -126,9 +123,7 @@ def _imports(python: Path, module: str) -> str | None:
     return tail[-1] if tail else f"import {module} failed"
 
 
-def ensure_peers(
-    path: str | os.PathLike | None = None, *, install: bool = True, pose2sim: bool = False
-) -> PeerEnv:
+def ensure_peers(path: str | os.PathLike | None = None, *, install: bool = True) -> PeerEnv:
     """Make (or reuse) the peer venv and report what is usable.
 
     Parameters
@@ -137,8 +132,6 @@ def ensure_peers(
         The venv folder (default :func:`venv_dir`).
     install : bool
         Create the venv and pip-install missing peers; False only inspects.
-    pose2sim : bool
-        Also try ``pip install pose2sim`` (large; skipped with a note when it fails).
     """
     vdir = venv_dir(path)
     py = _python(vdir)
@@ -152,9 +145,8 @@ def ensure_peers(
         except (OSError, subprocess.CalledProcessError) as exc:
             reason = f"could not create venv {vdir}: {exc}"
             return PeerEnv(None, {}, {p: reason for p in PEER_PACKAGES})
-    wanted = list(PEER_PACKAGES) + (["pose2sim"] if pose2sim else [])
-    modules = {"aniposelib": "aniposelib", "pose2sim": "Pose2Sim"}
-    for pkg in wanted:
+    modules = {"aniposelib": "aniposelib"}
+    for pkg in PEER_PACKAGES:
         if _imports(py, modules[pkg]) is None:
             continue
         if not install:
@@ -168,8 +160,36 @@ def ensure_peers(
         err = _imports(py, modules[pkg])
         if err is not None:
             problems[pkg] = f"{pkg} installed but does not import: {err}"
-    if not pose2sim:
-        problems.setdefault("pose2sim", POSE2SIM_NOTE)
+    return PeerEnv(py, _versions(py), problems)
+
+
+def ensure_pose2sim(path: str | os.PathLike | None = None, *, install: bool = False) -> PeerEnv:
+    """Pose2Sim in a venv of its own, nested in the peer venv's folder.
+
+    Its dependencies include ``opencv-python`` (which would overwrite aniposelib's
+    ``opencv-contrib-python`` module), PySide6, OpenSim, openvino and onnxruntime, so it is
+    only installed on request (``install=True``, ``python -m benchmarks.peers --pose2sim``).
+    Only its triangulation (``Pose2Sim.common.weighted_triangulation``) takes arrays.
+    """
+    vdir = venv_dir(path) / "pose2sim-venv"
+    py = _python(vdir)
+    if not py.exists():
+        if not install:
+            return PeerEnv(None, {}, {"pose2sim": POSE2SIM_NOTE})
+        try:
+            venv.EnvBuilder(with_pip=True).create(vdir)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            return PeerEnv(None, {}, {"pose2sim": f"could not create venv {vdir}: {exc}"})
+    problems = {}
+    if _imports(py, "Pose2Sim.common") is not None:
+        if install:
+            ok, msg = _pip(py, "install", "pose2sim")
+            if not ok:
+                problems["pose2sim"] = f"pip install pose2sim failed: {msg}"
+        else:
+            problems["pose2sim"] = f"pose2sim not installed in {vdir}"
+        if "pose2sim" not in problems and (err := _imports(py, "Pose2Sim.common")) is not None:
+            problems["pose2sim"] = f"pose2sim installed but does not import: {err}"
     return PeerEnv(py, _versions(py), problems)
 
 
@@ -213,11 +233,13 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true", help="inspect only, install nothing")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    env = ensure_peers(args.venv, install=not args.check, pose2sim=args.pose2sim)
-    log.info("python: %s", env.python)
-    log.info("versions: %s", json.dumps(env.versions))
-    for pkg, why in env.problems.items():
-        log.info("%s unavailable: %s", pkg, why)
+    env = ensure_peers(args.venv, install=not args.check)
+    p2s = ensure_pose2sim(args.venv, install=args.pose2sim and not args.check)
+    for e in (env, p2s):
+        log.info("python: %s", e.python)
+        log.info("versions: %s", json.dumps(e.versions))
+        for pkg, why in e.problems.items():
+            log.info("%s unavailable: %s", pkg, why)
     return 0 if env.available("aniposelib") else 1
 
 

@@ -15,6 +15,7 @@ from benchmarks.peers import PeerEnv, ensure_peers
 from benchmarks.timing import Timing, timed
 
 NO_PEER = PeerEnv(None, {}, {"aniposelib": "test: no peer venv"})
+NO_POSE2SIM = PeerEnv(None, {}, {"pose2sim": "test: no pose2sim venv"})
 
 
 def test_timing_median_spread_and_rate():
@@ -57,10 +58,13 @@ def test_quick_detection_table_has_expected_columns():
 
 
 def test_triangulation_without_peer_says_unavailable():
-    raw = bench_triangulate.run(points=700, noise_px=0.1, repeats=1, frames=10, peers=NO_PEER)
+    raw = bench_triangulate.run(
+        points=700, noise_px=0.1, repeats=1, frames=10, peers=NO_PEER, pose2sim=NO_POSE2SIM
+    )
     tab = bench_triangulate.table(raw)
     assert tab.splitlines()[0] == "| " + " | ".join(bench_triangulate.HEADER) + " |"
     assert "peer unavailable: test: no peer venv" in tab
+    assert "peer unavailable: test: no pose2sim venv" in tab
     m = raw["methods"]["jcor triangulate (DLT + Gauss-Newton) | 4 views | batch"]
     assert m["triangulated"] == 1.0 and m["rms_mm"] < 0.2  # 0.1 px noise at ~1 m
     cv = raw["methods"]["OpenCV undistortPoints + triangulatePoints | 2 views | batch"]
@@ -94,6 +98,8 @@ def test_summary_marks_targets_from_json(tmp_path, monkeypatch):
         {"cpu": "x", "cores": 2, "python": "3", "versions": {}},
         NO_PEER,
         0.0,
+        NO_POSE2SIM,
     )
     assert "**missed**" in body and "| 4 | t1 ≤ 1 | 0.5 | met |" in body
     assert "aniposelib unavailable: test: no peer venv" in body
+    assert "pose2sim unavailable: test: no pose2sim venv" in body
