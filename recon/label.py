@@ -21,6 +21,7 @@ Shapes: ``(N, 3)`` points of one frame, ``(T, M, 3)`` labelled marker positions.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 from collections.abc import Mapping, Sequence
@@ -59,7 +60,8 @@ class LabelOptions:
     hand_tol_mm : float
         Largest RMS distance of the fitted hand markers.
     link_sigma_mm : float
-        Tolerance of a finger link length (skin markers move with flexion).
+        Tolerance of a finger link length: the distance between neighbouring skin markers
+        changes with flexion (by about marker offset × flexion angle, often 10-15 mm).
     link_tol_mm : float
         Largest accepted error of one finger link length.
     lateral_sigma_mm : float
@@ -74,8 +76,8 @@ class LabelOptions:
 
     scale_range: tuple[float, float] = (0.8, 1.25)
     hand_tol_mm: float = 15.0
-    link_sigma_mm: float = 3.0
-    link_tol_mm: float = 12.0
+    link_sigma_mm: float = 4.0
+    link_tol_mm: float = 20.0
     lateral_sigma_mm: float = 6.0
     size_weight: float = 1.0
     max_keyframe_attempts: int = 40
@@ -298,7 +300,9 @@ def _label_chain(P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt
     while its position in that plane is only a weak prior.
     """
     scale, R, t = fit
-    lateral = ((P - t) @ R / scale)[:, 2]
+    hand_xyz = (P - t) @ R / scale
+    lateral = hand_xyz[:, 2]
+    hand_xy = hand_xyz[:, :2]
     where = {int(m): int(np.nonzero(labels == m)[0][0]) for m in chain if (labels == m).any()}
     missing = [m for m in chain if m not in where]
     if not missing:
@@ -328,10 +332,28 @@ def _label_chain(P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt
                     bad = True
                     break
                 cost += (err / opt.link_sigma_mm) ** 2
-            else:
-                cost += (opt.link_tol_mm / opt.link_sigma_mm) ** 2  # as bad as the worst kept
         if bad:
             continue
+        # Fingers flex palmar: in the hand's x-y plane (x dorsal, y distal) each link turns
+        # from the previous one (the first from +y) counterclockwise, or slightly the other way
+        # (hyperextension). A chain that turns dorsal is in the wrong order.
+        seq = [assign[m] for m in chain if m in assign]
+        prev = np.array([0.0, 1.0])
+        for a_, b_ in itertools.pairwise(seq):
+            u = hand_xy[b_] - hand_xy[a_]
+            u = u / max(np.linalg.norm(u), 1e-9)
+            turn = prev[0] * u[1] - prev[1] * u[0]  # sin of the signed turn, + = palmar
+            if prev @ u < 0 and turn < 0:
+                bad = True
+                break
+            if turn < -0.2:
+                cost += ((turn + 0.2) / 0.1) ** 2
+            prev = u
+        if bad:
+            continue
+        # A missing marker costs more than its two links at the tolerance: any assignment
+        # within tolerance beats leaving a marker out.
+        cost += sum(c < 0 for c in combo) * (2.0 * (opt.link_tol_mm / opt.link_sigma_mm) ** 2 + 10)
         for m, c in zip(missing, combo, strict=True):
             if c >= 0:
                 cost += 0.02 * np.linalg.norm(P[c] - pred_all[m]) / opt.link_sigma_mm
@@ -383,6 +405,27 @@ def _overlaps(tracks: Tracks, k: int, label: int, track_label: np.ndarray) -> bo
     return bool(np.any((tracks.start[same] < e) & (tracks.stop[same] > s)))
 
 
+def _trial_template(
+    ms: MarkerSet, fp: FramePoints, tracks: Tracks, track_label, t: int, opt: LabelOptions
+) -> MarkerSet:
+    """The marker set with the positions measured at frame ``t`` (mapped into the template's
+    frame by the hand fit) for every marker labelled there; the rest keep the template's."""
+    pos = {}
+    for k in np.nonzero(tracks.point_index[t] >= 0)[0]:
+        if track_label[k] >= 0:
+            pos[int(track_label[k])] = fp.points[tracks.point_index[t, k]]
+    hand = [m for m in ms.hand_indices if m in pos]
+    if len(hand) < 3 or len(pos) < len(ms):
+        return ms
+    _, R, tr, _ = similarity_fit(
+        ms.positions_mm[hand][None], np.array([pos[m] for m in hand])[None], opt.scale_range
+    )
+    new = ms.positions_mm.copy()
+    for m, p in pos.items():
+        new[m] = R[0].T @ (p - tr[0])  # hand frame, at the measured size
+    return dataclasses.replace(ms, positions_mm=new)
+
+
 def label_tracks(
     tracks: Tracks,
     frames: Sequence[FramePoints],
@@ -414,6 +457,8 @@ def label_tracks(
     T, K, M = tracks.n_frames, tracks.n_tracks, len(markerset)
     track_label = np.full(K, -1, dtype=np.int64)
 
+    fit_set, fit_opt = markerset, opt
+
     def frame_fit(t: int, candidate_tracks=None) -> FrameLabels:
         fp = frames[t]
         ks = np.nonzero(tracks.point_index[t] >= 0)[0]
@@ -427,11 +472,11 @@ def label_tracks(
                 cand[i] = True
         return label_frame(
             fp.points,
-            markerset,
+            fit_set,
             diameters_mm=fp.diameter_mm,
             fixed=fixed,
             candidates=cand,
-            options=opt,
+            options=fit_opt,
         )
 
     def adopt(t: int, fl: FrameLabels) -> int:
@@ -482,6 +527,11 @@ def label_tracks(
             )
         _, key, fl = best
         adopt(key, fl)
+    # From here on, fit this hand: the key frame's own marker geometry replaces the template
+    # (exact link lengths and hand shape, scale ~1), which makes re-identification sharp.
+    fit_set = _trial_template(markerset, frames[key], tracks, track_label, key, opt)
+    if fit_set is not markerset:
+        fit_opt = dataclasses.replace(opt, scale_range=(0.97, 1.03))
     # Sweep forward, then backward, labelling tracks as they appear.
     attempts = np.zeros(K, dtype=np.int64)
     for t in [*range(key, T), *range(key - 1, -1, -1)]:

@@ -119,11 +119,14 @@ def posed_hand(
     translation=(0.0, 0.0, 0.0),
     jitter_mm=0.0,
     rng=None,
+    marker_offset_mm=0.0,
 ) -> np.ndarray:
     """Marker positions (M, 3) mm of ``markerset`` with each finger chain flexed.
 
     The fingers bend palmar (toward −x) about the hand-frame z axis: ``flex_deg`` are the
-    angles at the chain's 1st, 2nd and 3rd joint (knuckle, PIP, DIP). Then the whole hand is
+    angles at the chain's 1st, 2nd and 3rd joint (knuckle, PIP, DIP), about joint centres
+    ``marker_offset_mm`` palmar of the markers (so skin-marker distances change with flexion,
+    as on a real finger). Then the whole hand is
     scaled, optionally jittered (hands differ from the template), rotated and translated.
     """
     P = np.array(markerset.positions_mm, dtype=float)
@@ -132,7 +135,7 @@ def posed_hand(
             a = np.deg2rad(ang)
             c, s = np.cos(a), np.sin(a)
             Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])  # y toward -x for a > 0
-            pivot = P[chain[j]].copy()
+            pivot = P[chain[j]] - np.array([marker_offset_mm, 0.0, 0.0])
             rest = chain[j + 1 :]
             P[rest] = (P[rest] - pivot) @ Rz.T + pivot
     P *= scale

@@ -125,3 +125,20 @@ def test_unfittable_marker_set_says_so(rng):
         },
     )
     assert "TIP5" in lab.never_found
+
+
+def test_every_track_breaks_each_frame_strong_flexion(rng):
+    """Sparse frames of a full flexion (tracks cannot link): labels from geometry alone, with
+    joint centres 8 mm below the markers so marker distances change by > 10 mm."""
+    ms = default_markerset()
+    frames, truth = [], []
+    R0 = random_rotation(rng)
+    for f in np.linspace(0, 85, 6):
+        X = posed_hand(ms, flex_deg=(f, f, 0.7 * f), rotation=R0, marker_offset_mm=8.0)
+        perm = rng.permutation(7)
+        truth.append(X)
+        frames.append(FramePoints(X[perm], np.zeros(7), np.zeros((7, 4), int),
+                                  ms.diameters_mm[perm]))
+    tracks = link_tracks(frames, TrackOptions(gate_mm=3.0))
+    lab = label_tracks(tracks, frames, ms)
+    np.testing.assert_allclose(lab.positions, np.array(truth), atol=1e-9)
