@@ -61,7 +61,11 @@ class ReconOptions:
     strict : bool
         Cameras with different frame counts are an error (otherwise the common range is used).
     workers : int
-        Processes (threads for in-memory frames) for detection; ≤ 1 runs in this process.
+        Parallel detection workers; ≤ 1 runs everything in this thread.
+    parallel : {"threads", "processes"}
+        Threads (default: image decoding and OpenCV release the GIL; safe from any script) or
+        processes (a ``forkserver`` pool, for file captures; the calling script needs an
+        ``if __name__ == "__main__":`` guard). In-memory frames always use threads.
     chunk_frames : int
         Frames per detection task.
     progress : bool
@@ -83,6 +87,7 @@ class ReconOptions:
     rate_hz: float | None = None
     strict: bool = False
     workers: int = 2
+    parallel: str = "threads"
     chunk_frames: int = 64
     progress: bool = True
     allow_missing_markers: bool = False
@@ -94,6 +99,8 @@ class ReconOptions:
             raise ValueError(f"max_gap_frames: must be ≥ 0, got {self.max_gap_frames}")
         if self.rate_hz is not None and not self.rate_hz > 0:
             raise ValueError(f"rate_hz: must be > 0, got {self.rate_hz}")
+        if self.parallel not in ("threads", "processes"):
+            raise ValueError(f"parallel: 'threads' or 'processes', got {self.parallel!r}")
         if self.chunk_frames < 1:
             raise ValueError(f"chunk_frames: must be ≥ 1, got {self.chunk_frames}")
 
@@ -257,10 +264,11 @@ def detect_capture(capture: Capture, rig, options: ReconOptions | None = None):
                 consume(c, *_detect_task(s, a, b, size, opt.detect))
         else:
             in_memory = any(s.kind is SourceKind.ARRAYS for s in capture.streams)
-            if in_memory:
+            if in_memory or opt.parallel == "threads":
                 pool = ThreadPoolExecutor(max_workers=opt.workers)
             else:
                 # Not "fork": a child forked after OpenCV started its thread pool can hang.
+                # (forkserver re-imports the caller's script: it needs a __main__ guard.)
                 import multiprocessing
 
                 ctx = multiprocessing.get_context("forkserver")

@@ -133,7 +133,9 @@ def test_process_pool_on_a_folder_capture(scene, tmp_path):
     rig, ms, _X, frames = scene
     cap = write_capture(tmp_path / "cap", {k: v[:6] for k, v in frames.items()})
     a = reconstruct(cap, rig, ms, OPT)
-    b = reconstruct(cap, rig, ms, ReconOptions(progress=False, workers=2, chunk_frames=3))
+    b = reconstruct(
+        cap, rig, ms, ReconOptions(progress=False, workers=2, chunk_frames=3, parallel="processes")
+    )
     np.testing.assert_array_equal(a.measured.positions, b.measured.positions)
 
 
