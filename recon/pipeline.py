@@ -437,7 +437,7 @@ def reconstruct(
     summary = _summary(
         cap, ms, measured, traj, lab, frames, n_blobs, skipped, rigid_filled, spline_filled
     )
-    log.info("reconstruction summary:\n%s", summary.format())
+    log.debug("reconstruction summary:\n%s", summary.format())
     return ReconResult(traj, measured, lab.n_views, summary, tuple(frames), tracks, lab)
 
 
