@@ -231,7 +231,8 @@ def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1) -> float:
 def _coarse_regions(grey: np.ndarray, level: float, f: int, margin: int) -> np.ndarray:
     """Boxes ``(x0, y0, x1, y1)`` (full-res, exclusive ends) around bright regions.
 
-    The pixels above ``level`` are listed (``cv2.findNonZero``), binned into ``f × f`` cells,
+    The pixels above ``level`` on every second row are listed (``cv2.findNonZero``), binned
+    into ``f × f`` cells,
     and the cells grouped by 8-connectivity; each group's cells, grown by ``margin`` px, give
     one box. This equals labelling a max-pooled image, without building one.
     """
@@ -239,10 +240,14 @@ def _coarse_regions(grey: np.ndarray, level: float, f: int, margin: int) -> np.n
 
     h, w = grey.shape
     lvl = np.floor(level) if np.issubdtype(grey.dtype, np.integer) else level
-    pts = cv2.findNonZero(cv2.compare(grey, float(lvl), cv2.CMP_GT))
+    # Every second row is enough to find a blob at least 2 rows tall (the exact pass then
+    # works on all rows of its region); it halves the cost of this full-image pass.
+    row_step = 2 if h >= 64 else 1
+    pts = cv2.findNonZero(cv2.compare(grey[::row_step], float(lvl), cv2.CMP_GT))
     if pts is None:
         return np.zeros((0, 4), np.int64)
-    pts = pts.reshape(-1, 2)
+    pts = pts.reshape(-1, 2).astype(np.int64)
+    pts[:, 1] *= row_step
     wc, hc = (w + f - 1) // f, (h + f - 1) // f
     cell = np.unique((pts[:, 1] // f).astype(np.int64) * wc + pts[:, 0] // f)
     cy, cx = cell // wc, cell % wc
