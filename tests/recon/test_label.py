@@ -137,8 +137,9 @@ def test_every_track_breaks_each_frame_strong_flexion(rng):
         X = posed_hand(ms, flex_deg=(f, f, 0.7 * f), rotation=R0, marker_offset_mm=8.0)
         perm = rng.permutation(7)
         truth.append(X)
-        frames.append(FramePoints(X[perm], np.zeros(7), np.zeros((7, 4), int),
-                                  ms.diameters_mm[perm]))
+        frames.append(
+            FramePoints(X[perm], np.zeros(7), np.zeros((7, 4), int), ms.diameters_mm[perm])
+        )
     tracks = link_tracks(frames, TrackOptions(gate_mm=3.0))
     lab = label_tracks(tracks, frames, ms)
     np.testing.assert_allclose(lab.positions, np.array(truth), atol=1e-9)
