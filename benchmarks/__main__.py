@@ -23,7 +23,14 @@ import time
 import traceback
 from pathlib import Path
 
-from benchmarks.record import RAW_DIR, machine_info, machine_line, markdown_table, record
+from benchmarks.record import (
+    RAW_DIR,
+    RESULTS_MD,
+    machine_info,
+    machine_line,
+    markdown_table,
+    record,
+)
 
 log = logging.getLogger("benchmarks")
 
@@ -187,13 +194,35 @@ def collect_targets() -> list[dict]:
     return rows
 
 
+def _cell(text) -> str:
+    """A table cell: a literal ``|`` (as in ``|d|``) would end the cell."""
+    return str(text).replace("|", "\\|")
+
+
+def _drop_section(title: str) -> None:
+    """Remove ``## title`` from RESULTS.md, so that recording it again puts it last."""
+    import re
+
+    from jcor.fileio import write_text_atomic
+
+    if not RESULTS_MD.exists():
+        return
+    text = RESULTS_MD.read_text(encoding="utf-8")
+    pattern = re.compile(rf"^## {re.escape(title)}\n.*?(?=^## |\Z)", re.S | re.M)
+    new = pattern.sub("", text).rstrip() + "\n"
+    if new != text:
+        write_text_atomic(RESULTS_MD, new)
+
+
 def summary_body(
     results: dict, targets: list[dict], info: dict, peers, started: float, pose2sim=None
 ) -> str:
     rows = []
     for t in targets:
         mark = "–" if t["met"] is None else ("met" if t["met"] else "**missed**")
-        rows.append([str(t["issue"]), t["target"], t["value"], mark, t["ratio"], t["source"]])
+        rows.append(
+            [str(t["issue"]), _cell(t["target"]), _cell(t["value"]), mark, t["ratio"], t["source"]]
+        )
     tab = markdown_table(
         ["issue", "target", "measured", "met?", "ratio (measured ÷ target)", "benchmark"], rows
     )
@@ -271,6 +300,7 @@ def main(argv=None) -> int:
     info = machine_info()
     targets = collect_targets()
     body = summary_body(results, targets, info, peers, started, pose2sim)
+    _drop_section(SUMMARY_TITLE)  # the summary goes last
     record(
         "summary",
         SUMMARY_TITLE,

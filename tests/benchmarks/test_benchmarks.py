@@ -103,3 +103,8 @@ def test_summary_marks_targets_from_json(tmp_path, monkeypatch):
     assert "**missed**" in body and "| 4 | t1 ≤ 1 | 0.5 | met |" in body
     assert "aniposelib unavailable: test: no peer venv" in body
     assert "pose2sim unavailable: test: no pose2sim venv" in body
+
+
+def test_table_cells_escape_pipes():
+    runner = importlib.import_module("benchmarks.__main__")
+    assert runner._cell("max |d| error") == "max \\|d\\| error"
