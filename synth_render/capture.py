@@ -171,7 +171,7 @@ def render_capture(
                     "d_mm": list(body.digit_geometry(d)[0].d_mm),
                     "L_mm": list(body.digit_geometry(d)[0].L_mm),
                     "mcp_xy_mm": list(body.digit_geometry(d)[0].mcp_xy_mm),
-                    "plane_z_mm": body.model._z_sign * body.digit_geometry(d)[1],
+                    "plane_z_mm": body.z_sign * body.digit_geometry(d)[1],
                 }
                 for d in body.digits
             },

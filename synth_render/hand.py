@@ -169,6 +169,11 @@ class HandBody:
         object.__setattr__(self, "skin_radius_mm", tuple(float(v) for v in r))
 
     @property
+    def z_sign(self) -> float:
+        """+1 for a right hand (radial is +z of {w}), −1 for a left hand."""
+        return self.model._z_sign
+
+    @property
     def marker_names(self) -> tuple[str, ...]:
         """All markers: the seed's seven first, then digits 3-5."""
         extra = [n for d in self.digits if d != 2 for n in digit_marker_names(d)]
@@ -201,7 +206,7 @@ class HandBody:
 
         All digits follow the same joint angles ``(T, 3)``.
         """
-        s = self.model._z_sign
+        s = self.z_sign
         out = {}
         for digit in self.digits:
             geom, z, _ = self.digit_geometry(digit)
@@ -262,7 +267,7 @@ class HandBody:
 
         It spans the wrist line to just short of the MCP joints, under the hand markers.
         """
-        s = self.model._z_sign
+        s = self.z_sign
         mcp_y = min(self.digit_geometry(d)[0].mcp_xy_mm[1] for d in self.digits)
         zs = [s * self.digit_geometry(d)[1] for d in self.digits] + [
             s * self.model.wrist_width_mm / 2,

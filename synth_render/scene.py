@@ -154,6 +154,33 @@ def _tupled(value):
     return value
 
 
+def _default(f: dataclasses.Field):
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def _type_error(key: str, value, default) -> str | None:
+    """Why ``value`` cannot stand where ``default`` stands (None if it can)."""
+    number = (int, float)
+    if isinstance(default, bool):
+        ok, want = isinstance(value, bool), "true or false"
+    elif isinstance(default, number):
+        ok, want = isinstance(value, number) and not isinstance(value, bool), "a number"
+    elif isinstance(default, str):
+        ok, want = isinstance(value, str), "a string"
+    elif isinstance(default, tuple):
+        ok = isinstance(value, list) and all(
+            isinstance(v, number) and not isinstance(v, bool) for v in value
+        )
+        want = "a list of numbers"
+    else:
+        return None
+    return None if ok else f"{key}: expected {want}, got {value!r}"
+
+
 def scene_from_dict(doc: dict, *, source: str = "<scene>") -> Scene:
     """Build a :class:`Scene` from a parsed TOML document, naming bad keys."""
     kwargs: dict[str, object] = {}
@@ -171,12 +198,15 @@ def scene_from_dict(doc: dict, *, source: str = "<scene>") -> Scene:
         cls = SECTIONS[key]
         if not isinstance(value, dict):
             raise InputFileError(f"{source}: {key} must be a table [{key}]")
-        allowed = [f.name for f in dataclasses.fields(cls)]
-        for k in value:
-            if k not in allowed:
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        for k, v in value.items():
+            if k not in fields:
                 raise InputFileError(
-                    f"{source}: [{key}] unknown key {k!r}; known keys: {', '.join(allowed)}"
+                    f"{source}: [{key}] unknown key {k!r}; known keys: {', '.join(fields)}"
                 )
+            why = _type_error(k, v, _default(fields[k]))
+            if why:
+                raise InputFileError(f"{source}: [{key}] {why}")
         try:
             kwargs[key] = cls(**{k: _tupled(v) for k, v in value.items()})
         except (ValueError, TypeError) as exc:

@@ -41,6 +41,11 @@ def test_shipped_scenes_load(name):
         ("[captures]\nwand_frames = -2\n", r"\[captures\] wand_frames"),
         ("[sensor]\nnoise_sd = -1\n", r"\[sensor\] noise_sd"),
         ("[rig\n", r"not valid TOML"),
+        ("[rig]\nfocal_px = 'abc'\n", r"\[rig\] focal_px: expected a number, got 'abc'"),
+        ("[hand]\nskin = 1\n", r"\[hand\] skin: expected true or false"),
+        ("[rig]\ndistortion = 0.1\n", r"\[rig\] distortion: expected a list of numbers"),
+        ("[render]\nshading = 3\n", r"\[render\] shading: expected a string"),
+        ("[captures]\nboard_frames = true\n", r"\[captures\] board_frames: expected a number"),
     ],
 )
 def test_bad_scene_values_name_the_file_section_and_key(tmp_path, text, match):
