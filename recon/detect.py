@@ -494,29 +494,56 @@ def _measure_boxes_fast(grey, boxes, level: float, opt: DetectOptions, acc) -> n
     rows = np.arange(H)
     xs = np.minimum(boxes[:, 0, None] + cols, w_img - 1)
     ys = np.minimum(boxes[:, 1, None] + rows, h_img - 1)
-    tiles = grey[ys[:, :, None], xs[:, None, :]].astype(np.float64)  # (B, H, Sw)
+    flat = grey.reshape(-1)
+    tiles = flat.take(ys[:, :, None] * w_img + xs[:, None, :]).astype(np.float64)  # (B, H, Sw)
     in_x = cols[None, :] < widths[:, None]
     in_y = rows[None, :] < heights[:, None]
     inside_t = in_y[:, :, None] & in_x[:, None, :]
-    # Background: median of each box's outer frame.
-    frame = inside_t & (
-        (rows[None, :, None] == 0)
-        | (rows[None, :, None] == heights[:, None, None] - 1)
-        | (cols[None, None, :] == 0)
-        | (cols[None, None, :] == widths[:, None, None] - 1)
+    # Background: median of each box's outer frame (top row, bottom row, left and right
+    # columns), gathered into a padded (B, F) array.
+    F = 2 * (int(widths.max()) + H)
+    k = np.arange(F)[None, :]
+    w_, h_ = widths[:, None], heights[:, None]
+    r = np.where(
+        k < w_,
+        0,
+        np.where(
+            k < 2 * w_, h_ - 1, np.where(k < 2 * w_ + h_ - 2, k - 2 * w_ + 1, k - 2 * w_ - h_ + 3)
+        ),
     )
-    vals = np.sort(np.where(frame, tiles, np.inf).reshape(B, -1), axis=1)
-    bgs = np.minimum(vals[np.arange(B), frame.sum(axis=(1, 2)) // 2], level)
+    c = np.where(k < w_, k, np.where(k < 2 * w_, k - w_, np.where(k < 2 * w_ + h_ - 2, 0, w_ - 1)))
+    n_frame = 2 * widths + 2 * np.maximum(heights - 2, 0)
+    valid = k < n_frame[:, None]
+    r = np.clip(r, 0, H - 1)
+    c = np.clip(c, 0, Sw - 1)
+    vals = np.where(valid, tiles[np.arange(B)[:, None], r, c], np.inf)
+    vals.sort(axis=1)
+    bgs = np.minimum(vals[np.arange(B), n_frame // 2], level)
     strip = np.ascontiguousarray(tiles.transpose(1, 0, 2).reshape(H, B * Sw))
     inside = inside_t.transpose(1, 0, 2).reshape(H, B * Sw)
     offs = np.arange(B + 1) * Sw
     mask = ((strip > level) & inside).view(np.uint8)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
+    # Labels only (OpenCV's statistics cost ~10x the labelling): bounding boxes and areas
+    # from the labelled pixels.
+    n, lab = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
     redo = np.zeros(len(boxes), dtype=bool)
     if n <= 1:
         return redo
+    on = lab > 0
+    oy, ox = np.nonzero(on)
+    ol = lab[oy, ox] - 1
+    area = np.bincount(ol, minlength=n - 1).astype(np.int64)
+    big = np.iinfo(np.int64).max
+    bx = np.full(n - 1, big)
+    by = np.full(n - 1, big)
+    ex = np.full(n - 1, -1)
+    ey = np.full(n - 1, -1)
+    np.minimum.at(bx, ol, ox)
+    np.minimum.at(by, ol, oy)
+    np.maximum.at(ex, ol, ox)
+    np.maximum.at(ey, ol, oy)
+    bw, bh = ex - bx + 1, ey - by + 1
     # Which box each component lies in, and whether it touches an inner box edge.
-    bx, by, bw, bh, area = (stats[1:, k].astype(np.int64) for k in range(5))
     box_of = bx // Sw
     lx = bx - offs[box_of]
     x0, y0, x1, y1 = (boxes[box_of, k] for k in range(4))
@@ -552,8 +579,7 @@ def _measure_boxes_fast(grey, boxes, level: float, opt: DetectOptions, acc) -> n
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(lmax > 0, np.sqrt(lmin / lmax), 1.0)
     peak = np.zeros(m)
-    on = lab > 0
-    np.maximum.at(peak, lab[on], strip[on])
+    np.maximum.at(peak, ol + 1, strip[oy, ox])
     comp = np.arange(1, n)
     ok = keep & (s0[comp] > 0) & (ratio[comp] >= opt.reject_below)
     is_merged = ratio[comp] < opt.min_circularity
