@@ -223,7 +223,7 @@ def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1) -> float:
     bg = float(np.partition(sample, half)[half])
     dev = np.abs(sample - bg)
     sigma = 1.4826 * float(np.partition(dev, half)[half])
-    _, top, _, _ = cv2.minMaxLoc(grey)
+    _, top, _, _ = cv2.minMaxLoc(grey[::2] if grey.shape[0] >= 64 else grey)  # as the coarse pass
     sub = np.ascontiguousarray(grey[::8, ::8]) if grey.size > 65536 else grey
     return max(_otsu(sub), bg + 6.0 * sigma, bg + min_contrast * (float(top) - bg))
 
