@@ -72,6 +72,14 @@ class LabelOptions:
         Frames tried when looking for a first frame with all markers.
     max_track_attempts : int
         Frames tried to label one unlabelled track.
+    reid_max_gap_frames, reid_gate_mm, reid_gate_per_frame_mm : int, float, float
+        A track that begins within ``reid_max_gap_frames`` of where a marker was lost takes
+        that marker's label when it starts within ``reid_gate_mm + reid_gate_per_frame_mm ×
+        gap`` of the marker's constant-velocity prediction (continuity re-identification).
+    ambiguity : float
+        When re-identifying by geometry, a finger chain whose best and second-best
+        assignments cost within this much of each other (in squared-σ units) is left for a
+        later frame rather than guessed.
     """
 
     scale_range: tuple[float, float] = (0.8, 1.25)
@@ -82,6 +90,10 @@ class LabelOptions:
     size_weight: float = 1.0
     max_keyframe_attempts: int = 40
     max_track_attempts: int = 8
+    reid_max_gap_frames: int = 10
+    reid_gate_mm: float = 4.0
+    reid_gate_per_frame_mm: float = 1.0
+    ambiguity: float = 4.0
 
     def __post_init__(self) -> None:
         lo, hi = self.scale_range
@@ -169,6 +181,7 @@ def label_frame(
     fixed: Mapping[int, int] | None = None,
     candidates=None,
     options: LabelOptions | None = None,
+    strict: bool = False,
 ) -> FrameLabels:
     """Fit the marker set to one frame's points.
 
@@ -183,6 +196,8 @@ def label_frame(
     candidates : (N,) bool, optional
         Points that may take a new label (default: all points not in ``fixed``).
     options : LabelOptions, optional
+    strict : bool
+        Leave an ambiguous finger chain unlabelled instead of taking the best guess.
 
     Returns
     -------
@@ -287,12 +302,14 @@ def label_frame(
         )
     # Finger chains.
     for chain in markerset.chain_indices.values():
-        _label_chain(P, diam, chain, labels, free, (s, R, t), pred_all, markerset, opt)
+        _label_chain(P, diam, chain, labels, free, (s, R, t), pred_all, markerset, opt, strict)
         free = free & (labels < 0)
     return FrameLabels(labels, hand_rms, True, "")
 
 
-def _label_chain(P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt) -> None:
+def _label_chain(
+    P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt, strict=False
+) -> None:
     """Assign the missing markers of one chain (in place).
 
     The cost keeps the template's link lengths and keeps each marker near its finger's
@@ -317,6 +334,7 @@ def _label_chain(P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt
     ]
     options_per = [[*idx, -1] for _ in missing]
     best, best_cost = None, np.inf
+    runner_cost = np.inf  # best cost of an assignment that conflicts with the best one
     for combo in itertools.product(*options_per):
         used = [c for c in combo if c >= 0]
         if len(set(used)) != len(used):
@@ -361,12 +379,27 @@ def _label_chain(P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt
                 sc = _size_cost(diam[c : c + 1], ms.diameters_mm[m : m + 1])[0]
                 cost += opt.size_weight * sc / opt.link_sigma_mm
         if cost < best_cost:
+            if best is not None and _conflict(best, combo):
+                runner_cost = best_cost
             best_cost, best = cost, combo
+        elif cost < runner_cost and _conflict(best, combo):
+            runner_cost = cost
     if best is None:
+        return
+    if strict and runner_cost - best_cost < opt.ambiguity:
         return
     for m, c in zip(missing, best, strict=True):
         if c >= 0:
             labels[c] = m
+
+
+def _conflict(a, b) -> bool:
+    """Two chain assignments (point or -1 per marker) give a point to different markers, or
+    a marker to different points; merely leaving a marker out is no conflict."""
+    if any(x >= 0 and y >= 0 and x != y for x, y in zip(a, b, strict=True)):
+        return True
+    where_b = {y: i for i, y in enumerate(b) if y >= 0}
+    return any(x >= 0 and x in where_b and where_b[x] != i for i, x in enumerate(a))
 
 
 @dataclass(frozen=True)
@@ -403,6 +436,59 @@ def _overlaps(tracks: Tracks, k: int, label: int, track_label: np.ndarray) -> bo
     same = np.nonzero(track_label == label)[0]
     s, e = tracks.start[k], tracks.stop[k]
     return bool(np.any((tracks.start[same] < e) & (tracks.stop[same] > s)))
+
+
+def _reidentify(tracks: Tracks, track_label, todo, present, t, direction, M, opt) -> list:
+    """Give tracks that begin at ``t`` the label of a marker lost nearby just before.
+
+    Returns the tracks still unlabelled.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    first = tracks.start if direction > 0 else tracks.stop - 1
+    new = [k for k in todo if first[k] == t]
+    if not new:
+        return todo
+    preds, gates, labels = [], [], []
+    for m in range(M):
+        if m in present:
+            continue
+        ks = np.nonzero(track_label == m)[0]
+        if direction > 0:
+            ks = ks[tracks.stop[ks] <= t]
+            if not len(ks):
+                continue
+            k = ks[np.argmax(tracks.stop[ks])]
+            t_ref = int(tracks.stop[k]) - 1
+        else:
+            ks = ks[tracks.start[ks] > t]
+            if not len(ks):
+                continue
+            k = ks[np.argmin(tracks.start[ks])]
+            t_ref = int(tracks.start[k])
+        gap = abs(t - t_ref)
+        if gap > opt.reid_max_gap_frames:
+            continue
+        p = tracks.positions[t_ref, k]
+        prev = t_ref - direction
+        v = (
+            p - tracks.positions[prev, k]
+            if 0 <= prev < tracks.n_frames and tracks.point_index[prev, k] >= 0
+            else np.zeros(3)
+        )
+        preds.append(p + v * gap)
+        gates.append(opt.reid_gate_mm + opt.reid_gate_per_frame_mm * gap)
+        labels.append(m)
+    if not labels:
+        return todo
+    pts = tracks.positions[t, new]
+    cost = np.linalg.norm(pts[:, None] - np.asarray(preds)[None], axis=-1)
+    gated = np.where(cost <= np.asarray(gates)[None], cost, 1e9)
+    r, c = linear_sum_assignment(gated)
+    for i, j in zip(r, c, strict=True):
+        if gated[i, j] < 1e9 and not _overlaps(tracks, new[i], labels[j], track_label):
+            track_label[new[i]] = labels[j]
+    return [k for k in todo if track_label[k] < 0]
 
 
 def _trial_template(
@@ -459,7 +545,7 @@ def label_tracks(
 
     fit_set, fit_opt = markerset, opt
 
-    def frame_fit(t: int, candidate_tracks=None) -> FrameLabels:
+    def frame_fit(t: int, candidate_tracks=None, strict: bool = False) -> FrameLabels:
         fp = frames[t]
         ks = np.nonzero(tracks.point_index[t] >= 0)[0]
         fixed = {}
@@ -477,6 +563,7 @@ def label_tracks(
             fixed=fixed,
             candidates=cand,
             options=fit_opt,
+            strict=strict,
         )
 
     def adopt(t: int, fl: FrameLabels) -> int:
@@ -542,9 +629,12 @@ def label_tracks(
         present = set(track_label[ks][track_label[ks] >= 0].tolist())
         if len(present) == M:
             continue
+        todo = _reidentify(tracks, track_label, todo, present, t, 1 if t >= key else -1, M, opt)
+        if not todo:
+            continue
         for k in todo:
             attempts[k] += 1
-        fl = frame_fit(t, set(todo))
+        fl = frame_fit(t, set(todo), strict=True)
         if fl.ok:
             adopt(t, fl)
     positions = np.full((T, M, 3), np.nan)

@@ -143,3 +143,33 @@ def test_every_track_breaks_each_frame_strong_flexion(rng):
     tracks = link_tracks(frames, TrackOptions(gate_mm=3.0))
     lab = label_tracks(tracks, frames, ms)
     np.testing.assert_allclose(lab.positions, np.array(truth), atol=1e-9)
+
+
+def test_dropouts_and_strays_over_a_long_trial(rng):
+    """600 frames of flexion cycles with 3 % random dropouts per marker (tracks break every
+    ~30 frames) and stray points: continuity re-identification keeps the labels right."""
+    ms = default_markerset()
+    R0 = random_rotation(rng)
+    frames, truth = [], []
+    for t in range(600):
+        f = 40 * (1 - np.cos(2 * np.pi * t / 240))
+        X = posed_hand(
+            ms,
+            flex_deg=(f, f, 0.7 * f),
+            rotation=R0,
+            marker_offset_mm=8.0,
+            translation=[20 * np.sin(t / 100), 0, 0],
+        )
+        vis = rng.random(7) > 0.03
+        strays = rng.uniform(-200, 200, (int(rng.integers(0, 3)), 3))
+        pts = np.vstack([X[vis], strays])
+        perm = rng.permutation(len(pts))
+        d = np.r_[ms.diameters_mm[vis], np.full(len(strays), 6.0)][perm]
+        frames.append(FramePoints(pts[perm], np.zeros(len(pts)), np.zeros((len(pts), 4), int), d))
+        truth.append(X)
+    lab = label_tracks(link_tracks(frames, TrackOptions(gate_mm=8.0)), frames, ms)
+    err = np.linalg.norm(lab.positions - np.array(truth), axis=-1)
+    n_true = sum(len(f) for f in frames) - lab.unlabelled_points
+    assert np.isfinite(err).sum() == n_true
+    assert (err > 1e-6).sum() <= 2  # (almost) never a wrong label
+    assert np.isfinite(err).sum() >= 0.97 * 0.97 * 600 * 7  # (almost) every true point labelled
