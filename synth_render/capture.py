@@ -11,12 +11,17 @@ Output folder (``DESIGN.md``'s capture layout, one folder per capture)::
     OUT/truth/markers.c3d     true marker tracks of the trial (recon.formats.write_trajectory)
     OUT/truth/truth.json      joint centres, |d_i|, |L_i|, angles, poses, seed, every parameter
 
+World frame: the static board's (calib.world ``board`` with up = z); the capture volume is
+centred over the board's centre, and the scene's ``rig.look_at_mm`` and
+``rigid.base_position_mm`` are offsets from it.
+
 The same scene and seed give the same bytes. Randomness comes from one generator (the scene's
 seed unless another is passed in), split into independent streams per purpose.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
@@ -117,19 +122,31 @@ def render_capture(
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
     streams = _streams(rng if rng is not None else np.random.default_rng(scene.seed))
-    rig = make_rig(scene.rig)
+    # The world frame is the static board's; the volume (rig look-at point, hand, board and
+    # wand motions) is centred over the board's centre so that every camera sees the board.
+    offset = scene.board.static_centre_world_mm
+    rig_spec = dataclasses.replace(
+        scene.rig, look_at_mm=tuple(np.add(scene.rig.look_at_mm, offset).tolist())
+    )
+    rigid = dataclasses.replace(
+        scene.rigid,
+        base_position_mm=tuple(np.add(scene.rigid.base_position_mm, offset).tolist()),
+    )
+    rig = make_rig(rig_spec)
     rig_path = write_rig(root / "rig.toml", rig)
     opts = scene.render
-    centre = np.array(scene.rig.look_at_mm)
+    centre = np.array(rig_spec.look_at_mm)
     body = scene.hand.body()
     truth: dict[str, object] = {
         "jcor_truth_version": TRUTH_VERSION,
         "seed": scene.seed,
         "rng_from_seed": rng is None,
         "units": "mm",
-        "world_frame": "z up; origin and axes of the static board (world_from_board = "
-        "diag(1, -1, -1))",
+        "world_frame": "the static board's frame turned z up (calib.world 'board', up z): "
+        "origin at the board's corner, world_from_board = diag(1, -1, -1); the scene's "
+        "look_at_mm and base_position_mm are offsets from the board's centre",
         "scene": scene_to_dict(scene),
+        "volume_centre_world_mm": _lists(centre),
         "cameras": list(rig.names),
         "rig_file": "rig.toml",
     }
@@ -137,7 +154,7 @@ def render_capture(
         ("markers_c3d", "trial", "board", "wand", "wand_file", "static", "preview")
     )
     # The trial is simulated even when not rendered so that the streams stay aligned.
-    tr = simulate_trial(body, scene.motion, scene.rigid, streams["flexion"], streams["rigid"])
+    tr = simulate_trial(body, scene.motion, rigid, streams["flexion"], streams["rigid"])
     if scene.captures.trial:
         from recon.formats import write_trajectory
         from recon.trajectory import Trajectory

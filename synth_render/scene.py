@@ -22,6 +22,10 @@ key. Sections::
     [board]     cols, rows, square_mm, marker_mm, dictionary, px_per_square, border_mm,
                 white_level, black_level, max_tilt_deg, volume_mm
     [wand]      positions_mm, marker_diameter_mm, volume_mm, max_pitch_deg
+
+In a capture (:func:`synth_render.capture.render_capture`) ``rig.look_at_mm`` and
+``rigid.base_position_mm`` are offsets from the centre of the static board, whose frame is the
+world frame.
 """
 
 from __future__ import annotations

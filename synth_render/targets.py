@@ -93,6 +93,12 @@ class BoardSpec:
         except ValueError as exc:
             raise ValueError(f"cols/rows/square_mm/marker_mm/dictionary: {exc}") from None
 
+    @property
+    def static_centre_world_mm(self) -> np.ndarray:
+        """Centre of the squares of the static (face-up, origin-defining) board, world mm."""
+        mid = np.array([self.cols * self.square_mm / 2, self.rows * self.square_mm / 2, 0.0])
+        return WORLD_FROM_BOARD_FACE_UP @ mid
+
     def body(self, poses) -> Body:
         """The textured board as a :class:`Body` at ``poses`` ``(T, 4, 4)``."""
         board = self.board

@@ -152,3 +152,54 @@ def test_skin_hides_markers(tmp_path, gl_context):
     assert agree > 0.95
     bare_visible = np.array(json.loads(bare.truth.read_text())["trial"]["visible"]["values"])
     assert bare_visible.sum() > visible.sum()
+
+
+def test_wand_and_static_frames_match_truth(small_capture):
+    from calib.rigfile import read_rig
+    from recon.detect import detect_blobs
+
+    rig = read_rig(small_capture.rig)
+    truth = json.loads(small_capture.truth.read_text())
+    wand_world = np.array(truth["wand"]["markers_world_mm"])  # (T, 3, 3)
+    assert wand_world.shape == (3, 3, 3)
+    # the unequal spacing of the wand TOML holds in every frame
+    gaps = np.linalg.norm(np.diff(wand_world, axis=1), axis=2)
+    np.testing.assert_allclose(gaps, np.broadcast_to([80.0, 160.0], gaps.shape), atol=1e-9)
+    errors = []
+    for cam in rig.cameras:
+        for t in range(3):
+            img = cv2.imread(str(small_capture.root / "wand" / cam.name / f"{t:06d}.png"), 0)
+            blobs = detect_blobs(img)
+            for p in cam.project(wand_world[t]):
+                d = np.linalg.norm(blobs.centroids - p, axis=1) if len(blobs) else [np.inf]
+                if np.min(d) < 1.5:
+                    errors.append(np.min(d))
+    assert len(errors) >= 30  # of 36 marker views
+    assert max(errors) < 0.2  # 320×256, noise 1 grey level, no supersampling in this scene
+    P = np.array(truth["static"]["world_from_board"])
+    np.testing.assert_array_equal(P, np.diag([1.0, -1.0, -1.0, 1.0]))
+
+
+def test_static_board_defines_the_world_and_every_camera_sees_it(tmp_path, gl_context):
+    """At 640×512 every camera finds all corners of the static board where the true rig
+    projects them; so calib's 'board' world frame (origin at the board, z up) is the truth's."""
+    from calib.board import Board
+    from calib.rigfile import read_rig
+
+    doc = {
+        "rig": {"width_px": 640, "height_px": 512, "focal_px": 1000.0},
+        "captures": {"trial": False, "board_frames": 0, "wand_frames": 0, "static_frames": 1},
+    }
+    out = render_capture(scene_from_dict(doc), tmp_path / "static")
+    rig = read_rig(out.rig)
+    truth = json.loads(out.truth.read_text())
+    assert "trial" not in truth and not (out.root / "trial").exists()
+    board = Board.parse(truth["static"]["spec"])
+    P = np.array(truth["static"]["world_from_board"])
+    world = board.object_points @ P[:3, :3].T + P[:3, 3]
+    np.testing.assert_allclose(truth["volume_centre_world_mm"], [140.0, -100.0, 0.0])
+    for cam in rig.cameras:
+        img = cv2.imread(str(out.static / cam.name / "000000.png"), 0)
+        det = board.detect(img)
+        assert np.isfinite(det).all()
+        assert np.median(np.linalg.norm(det - cam.project(world), axis=1)) < 0.2
