@@ -438,17 +438,17 @@ def _overlaps(tracks: Tracks, k: int, label: int, track_label: np.ndarray) -> bo
     return bool(np.any((tracks.start[same] < e) & (tracks.stop[same] > s)))
 
 
-def _reidentify(tracks: Tracks, track_label, todo, present, t, direction, M, opt) -> list:
-    """Give tracks that begin at ``t`` the label of a marker lost nearby just before.
+def _reidentify(tracks: Tracks, track_label, todo, present, t, direction, M, opt) -> dict:
+    """Labels for tracks that begin at ``t`` from markers lost nearby just before.
 
-    Returns the tracks still unlabelled.
+    Returns track -> marker for the unambiguous ones (nothing is assigned here).
     """
     from scipy.optimize import linear_sum_assignment
 
     first = tracks.start if direction > 0 else tracks.stop - 1
     new = [k for k in todo if first[k] == t]
     if not new:
-        return todo
+        return {}
     preds, gates, labels = [], [], []
     for m in range(M):
         if m in present:
@@ -480,15 +480,21 @@ def _reidentify(tracks: Tracks, track_label, todo, present, t, direction, M, opt
         gates.append(opt.reid_gate_mm + opt.reid_gate_per_frame_mm * gap)
         labels.append(m)
     if not labels:
-        return todo
+        return {}
     pts = tracks.positions[t, new]
     cost = np.linalg.norm(pts[:, None] - np.asarray(preds)[None], axis=-1)
     gated = np.where(cost <= np.asarray(gates)[None], cost, 1e9)
     r, c = linear_sum_assignment(gated)
+    out = {}
     for i, j in zip(r, c, strict=True):
-        if gated[i, j] < 1e9 and not _overlaps(tracks, new[i], labels[j], track_label):
-            track_label[new[i]] = labels[j]
-    return [k for k in todo if track_label[k] < 0]
+        if gated[i, j] >= 1e9:
+            continue
+        # Unambiguous only: clearly nearer than any other prediction or any other new track.
+        others = np.r_[np.delete(cost[i], j), np.delete(cost[:, j], i)]
+        if others.size and cost[i, j] > 0.5 * others.min():
+            continue
+        out[new[i]] = labels[j]
+    return out
 
 
 def _trial_template(
@@ -629,14 +635,20 @@ def label_tracks(
         present = set(track_label[ks][track_label[ks] >= 0].tolist())
         if len(present) == M:
             continue
-        todo = _reidentify(tracks, track_label, todo, present, t, 1 if t >= key else -1, M, opt)
-        if not todo:
-            continue
+        # Two cues: continuity (a marker lost just before, nearby) and geometry (the fit with
+        # the labelled markers held fixed). Take a label only where they do not disagree.
+        by_motion = _reidentify(
+            tracks, track_label, todo, present, t, 1 if t >= key else -1, M, opt
+        )
         for k in todo:
             attempts[k] += 1
         fl = frame_fit(t, set(todo), strict=True)
-        if fl.ok:
-            adopt(t, fl)
+        for k in todo:
+            g = int(fl.labels[tracks.point_index[t, k]]) if fl.ok else -1
+            m = by_motion.get(k, -1)
+            choice = m if g < 0 else (g if m < 0 or m == g else -1)
+            if choice >= 0 and not _overlaps(tracks, k, choice, track_label):
+                track_label[k] = choice
     positions = np.full((T, M, 3), np.nan)
     residual = np.full((T, M), np.nan)
     views = np.zeros((T, M), dtype=np.int64)
