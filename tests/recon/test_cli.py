@@ -60,3 +60,38 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 1 and "no folder or video for camera(s) cam0, cam1, cam2, cam3" in err
     assert "Traceback" not in err and not (tmp_path / "t.c3d").exists()
+
+
+def test_cli_user_labels_and_bad_labels_file(tmp_path, capsys):
+    rig = four_camera_rig()
+    ms = default_markerset()
+    X = hand_motion(ms, 3)
+    cap = write_capture(tmp_path / "cap", render_frames(rig, X, ms.diameters_mm))
+    write_rig(tmp_path / "rig.toml", rig)
+    # The user names two markers the other way round; the user wins.
+    lines = ["frame = 0", "[positions]"]
+    for name in ms.markers:
+        src = {"TIP2": "DIP2", "DIP2": "TIP2"}.get(name, name)
+        p = X[0, ms.index(src)]
+        lines.append(f"{name} = [{float(p[0])!r}, {float(p[1])!r}, {float(p[2])!r}]")
+    (tmp_path / "labels.toml").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "t.trc"
+    args = [
+        "reconstruct",
+        str(cap),
+        "--rig",
+        str(tmp_path / "rig.toml"),
+        "-o",
+        str(out),
+        "--no-progress",
+        "--workers",
+        "1",
+    ]
+    assert main([*args, "--labels", str(tmp_path / "labels.toml")]) == 0
+    traj = read_trajectory(out)
+    np.testing.assert_allclose(
+        traj.positions[:, traj.markers.index("TIP2")], X[:, ms.index("DIP2")], atol=0.05
+    )
+    (tmp_path / "bad.toml").write_text("frame = 0\n")
+    assert main([*args, "--labels", str(tmp_path / "bad.toml")]) == 1
+    assert "needs a [positions] table" in capsys.readouterr().err
