@@ -29,6 +29,10 @@ def test_atomic_write_replaces_only_on_success(tmp_path):
         raise RuntimeError("writer failed")
     assert target.read_text() == "first"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+    # Not the private 0600 of the temporary file: what a plain open() would give.
+    mask = os.umask(0)
+    os.umask(mask)
+    assert target.stat().st_mode & 0o777 == 0o666 & ~mask
 
 
 def test_help_is_instant_and_imports_nothing_heavy():
