@@ -65,7 +65,7 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys):
 def test_cli_user_labels_and_bad_labels_file(tmp_path, capsys):
     rig = four_camera_rig()
     ms = default_markerset()
-    X = hand_motion(ms, 3)
+    X = hand_motion(ms, 8)
     cap = write_capture(tmp_path / "cap", render_frames(rig, X, ms.diameters_mm))
     write_rig(tmp_path / "rig.toml", rig)
     # The user names two markers the other way round; the user wins.
