@@ -26,7 +26,7 @@ import sys
 import numpy as np
 
 from benchmarks.record import machine_info, machine_line, markdown_table, record
-from benchmarks.timing import fmt_ratio, timed
+from benchmarks.timing import fmt_ratio, one_cv2_thread, timed
 
 TITLE = "Marker detection against OpenCV SimpleBlobDetector (issue 7)"
 SIZE = (1280, 1024)
@@ -131,9 +131,12 @@ def score(found, centres, diams, tol_px: float = 2.0) -> dict:
 
 
 def run(n_images: int, n_markers: int, repeats: int, seed: int = 5) -> dict:
-    import cv2
+    """Both detectors on the same images of every case, OpenCV on one thread."""
+    with one_cv2_thread():
+        return _run(n_images, n_markers, repeats, seed)
 
-    cv2.setNumThreads(1)
+
+def _run(n_images: int, n_markers: int, repeats: int, seed: int) -> dict:
     out = {"images": n_images, "markers_per_image": n_markers, "repeats": repeats, "cases": {}}
     methods = [
         ("jcor detect_blobs (weighted centroid)", lambda ims: run_jcor(ims, "weighted")),

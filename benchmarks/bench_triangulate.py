@@ -20,7 +20,7 @@ import numpy as np
 
 from benchmarks.peers import ensure_peers, ensure_pose2sim, run_peer
 from benchmarks.record import machine_info, machine_line, markdown_table, record
-from benchmarks.timing import Timing, fmt_ratio, timed
+from benchmarks.timing import Timing, fmt_ratio, one_cv2_thread, timed
 
 log = logging.getLogger(__name__)
 
@@ -178,15 +178,26 @@ def run(
     peers=None,
     pose2sim=None,
 ):
+    """All methods on one set of observations (see :func:`_run`), OpenCV on one thread."""
+    with one_cv2_thread():
+        return _run(points, noise_px, repeats, frames, seed, peers, pose2sim)
+
+
+def _run(
+    points: int,
+    noise_px: float,
+    repeats: int,
+    frames: int,
+    seed: int = 11,
+    peers=None,
+    pose2sim=None,
+):
     """All methods on one set of observations; returns the raw figures.
 
     Two modes: ``batch`` triangulates all ``points`` in one call; ``per frame`` makes
     ``frames`` calls of 7 points each (the first ``7 · frames`` points), as a reconstruction
     does frame by frame.
     """
-    import cv2
-
-    cv2.setNumThreads(1)
     rig, X, px = make_observations(points, noise_px, seed)
     cams = list(rig.cameras)
     n_frame_pts = PER_CALL * frames

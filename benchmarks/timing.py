@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,3 +64,16 @@ def fmt_ratio(r: float) -> str:
     if not np.isfinite(r):
         return "–"
     return f"{r:.1f}×" if r >= 0.95 else f"{r:.2f}×"
+
+
+@contextmanager
+def one_cv2_thread():
+    """Run OpenCV on one thread inside the block (per-core figures), then restore."""
+    import cv2
+
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(before)
