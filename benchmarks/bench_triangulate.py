@@ -1,11 +1,13 @@
-"""Triangulation: jcor's ``recon.triangulate`` against aniposelib's ``CameraGroup.triangulate``
-and OpenCV's ``cv2.triangulatePoints`` (two views), on the same observations, in one run.
+"""Triangulation: jcor's ``recon.triangulate`` against aniposelib's ``CameraGroup.triangulate``,
+Pose2Sim's ``weighted_triangulation`` and OpenCV's ``cv2.triangulatePoints`` (two views), on
+the same observations, in one run.
 
 Truth: N points uniform in a 200 mm cube at the centre of four 1280×1024 cameras ~1 m away
 (with lens distortion), projected with the true cameras (cv2 convention), plus Gaussian pixel
 noise. Every method starts from the same distorted pixels and includes its own undistortion
 in the timed work. aniposelib runs in the peer venv (``benchmarks.peers``) as a subprocess on
-the same arrays; its first call (jax compilation) is not timed.
+the same arrays; its first call (jax compilation) is not timed. Pose2Sim runs in its own venv
+(``benchmarks.peers.ensure_pose2sim``) when that exists.
 
     python -m benchmarks.bench_triangulate [--points 100000] [--noise 0.1] [--repeats 5]
 """
@@ -24,7 +26,7 @@ from benchmarks.timing import Timing, fmt_ratio, one_cv2_thread, timed
 
 log = logging.getLogger(__name__)
 
-TITLE = "Triangulation against aniposelib and OpenCV (issue 7)"
+TITLE = "Triangulation against aniposelib, Pose2Sim and OpenCV (issue 7)"
 
 ANIPOSE_SCRIPT = r"""
 import sys, time
