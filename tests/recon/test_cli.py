@@ -63,16 +63,24 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys):
 
 
 def test_cli_user_labels_and_bad_labels_file(tmp_path, capsys):
+    """A marker set whose template is wrong (TIP2 and MCP3 swapped) still gives the right
+    tracks when the user labels the first frame: the user's frame is the template. (Without
+    --labels this set mislabels markers by up to 86 mm.)"""
+    from recon.markerset import _DIR
+
     rig = four_camera_rig()
     ms = default_markerset()
     X = hand_motion(ms, 8)
     cap = write_capture(tmp_path / "cap", render_frames(rig, X, ms.diameters_mm))
     write_rig(tmp_path / "rig.toml", rig)
-    # The user names two markers the other way round; the user wins.
+    text = (_DIR / "right_hand_7.toml").read_text()
+    text = text.replace("[14.0, 85.0, 2.0]", "TMP").replace(
+        "[6.0, 168.0, 24.0]", "[14.0, 85.0, 2.0]"
+    )
+    (tmp_path / "wrong.toml").write_text(text.replace("TMP", "[6.0, 168.0, 24.0]"))
     lines = ["frame = 0", "[positions]"]
     for name in ms.markers:
-        src = {"TIP2": "DIP2", "DIP2": "TIP2"}.get(name, name)
-        p = X[0, ms.index(src)]
+        p = X[0, ms.index(name)]
         lines.append(f"{name} = [{float(p[0])!r}, {float(p[1])!r}, {float(p[2])!r}]")
     (tmp_path / "labels.toml").write_text("\n".join(lines) + "\n")
     out = tmp_path / "t.trc"
@@ -86,12 +94,13 @@ def test_cli_user_labels_and_bad_labels_file(tmp_path, capsys):
         "--no-progress",
         "--workers",
         "1",
+        "--markers",
+        str(tmp_path / "wrong.toml"),
     ]
     assert main([*args, "--labels", str(tmp_path / "labels.toml")]) == 0
     traj = read_trajectory(out)
-    np.testing.assert_allclose(
-        traj.positions[:, traj.markers.index("TIP2")], X[:, ms.index("DIP2")], atol=0.05
-    )
+    got = np.stack([traj.positions[:, traj.markers.index(n)] for n in ms.markers], axis=1)
+    np.testing.assert_allclose(got, X, atol=0.05)
     (tmp_path / "bad.toml").write_text("frame = 0\n")
     assert main([*args, "--labels", str(tmp_path / "bad.toml")]) == 1
     assert "needs a [positions] table" in capsys.readouterr().err
