@@ -7,7 +7,8 @@ Output folder (``DESIGN.md``'s capture layout, one folder per capture)::
     OUT/trial/cam0/000000.png the hand trial, 8-bit PNG, one folder per camera
     OUT/board/cam0/...        ChArUco board moved through the volume
     OUT/wand/cam0/...         the wand waved through the volume
-    OUT/static/cam0/...       the board lying face up at the world origin
+    OUT/static/cam0/...       the board lying face up at the world origin (also board frame 0)
+    OUT/lframe/cam0/...       a 4-marker L-frame at the world origin (OUT/lframe.toml)
     OUT/truth/markers.c3d     true marker tracks of the trial (recon.formats.write_trajectory)
     OUT/truth/truth.json      joint centres, |d_i|, |L_i|, angles, poses, seed, every parameter
 
@@ -52,6 +53,8 @@ class CaptureOutput:
     wand: Path | None
     wand_file: Path | None
     static: Path | None
+    lframe: Path | None = None
+    lframe_file: Path | None = None
     preview: Path | None = None
 
 
@@ -151,7 +154,17 @@ def render_capture(
         "rig_file": "rig.toml",
     }
     paths: dict[str, Path | None] = dict.fromkeys(
-        ("markers_c3d", "trial", "board", "wand", "wand_file", "static", "preview")
+        (
+            "markers_c3d",
+            "trial",
+            "board",
+            "wand",
+            "wand_file",
+            "static",
+            "lframe",
+            "lframe_file",
+            "preview",
+        )
     )
     # The trial is simulated even when not rendered so that the streams stay aligned.
     tr = simulate_trial(body, scene.motion, rigid, streams["flexion"], streams["rigid"])
@@ -213,7 +226,12 @@ def render_capture(
     board_spec = scene.board
     static_pose = np.eye(4)
     static_pose[:3, :3] = WORLD_FROM_BOARD_FACE_UP
-    board_poses = board_spec.random_poses(scene.captures.board_frames, centre, streams["board"])
+    # frame 0 of the board capture is the static pose, so that calibrating with
+    # --origin board --origin-frame 0 --up z lands in the truth's world frame
+    n_board = scene.captures.board_frames
+    board_poses = np.concatenate(
+        [static_pose[None], board_spec.random_poses(max(n_board - 1, 0), centre, streams["board"])]
+    )[:n_board]
     wand_poses = scene.wand.poses(max(scene.captures.wand_frames, 2), centre, streams["wand"])
     wand_poses = wand_poses[: scene.captures.wand_frames]
     board_info = {"spec": board_spec.board.spec, "border_mm": board_spec.border_mm}
@@ -262,6 +280,34 @@ def render_capture(
             "n_frames": len(poses),
             **board_info,
             "world_from_board": _lists(static_pose),
+        }
+    if scene.captures.static_frames:
+        from synth_render.targets import (
+            LFRAME_DIAMETER_MM,
+            LFRAME_MARKERS_MM,
+            lframe_toml,
+            marker_bodies,
+        )
+
+        paths["lframe_file"] = write_text_atomic(root / "lframe.toml", lframe_toml())
+        poses = np.tile(np.eye(4), (scene.captures.static_frames, 1, 1))
+        bodies = marker_bodies(
+            "lframe",
+            list(LFRAME_MARKERS_MM),
+            list(LFRAME_MARKERS_MM.values()),
+            poses,
+            LFRAME_DIAMETER_MM / 2,
+            opts.sphere_subdivisions,
+            opts.marker_level,
+        )
+        render_frames(rig, bodies, scene, root / "lframe", streams["sensor"], progress=progress)
+        paths["lframe"] = root / "lframe"
+        truth["lframe"] = {
+            "folder": "lframe",
+            "n_frames": len(poses),
+            "target_file": "lframe.toml",
+            "markers_world_mm": {k: list(v) for k, v in LFRAME_MARKERS_MM.items()},
+            "world_from_lframe": _lists(np.eye(4)),
         }
     truth_path = write_text_atomic(
         root / "truth" / "truth.json", json.dumps(truth, indent=1, sort_keys=False) + "\n"

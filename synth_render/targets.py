@@ -246,16 +246,55 @@ class WandSpec:
 
     def bodies(self, poses, subdivisions: int, level: float) -> list[Body]:
         """One sphere :class:`Body` per marker at the wand's ``poses`` ``(T, 4, 4)``."""
-        v, f = sphere_mesh(self.marker_diameter_mm / 2, subdivisions)
-        out = []
-        for name, p in zip(self.marker_names, self.points_mm, strict=True):
-            P = np.array(poses, dtype=float).copy()
-            P[:, :3, 3] = P[:, :3, 3] + np.einsum("tij,j->ti", P[:, :3, :3], p)
-            P[:, :3, :3] = np.eye(3)
-            out.append(Body(name=f"wand_{name}", vertices=v, faces=f, level=level, poses=P))
-        return out
+        return marker_bodies(
+            "wand",
+            self.marker_names,
+            self.points_mm,
+            poses,
+            self.marker_diameter_mm / 2,
+            subdivisions,
+            level,
+        )
 
     def marker_tracks(self, poses) -> np.ndarray:
         """Marker centres in the world, ``(T, M, 3)`` mm."""
         P = np.asarray(poses)
         return np.einsum("tij,mj->tmi", P[:, :3, :3], self.points_mm) + P[:, None, :3, 3]
+
+
+def marker_bodies(prefix, names, points_mm, poses, radius_mm, subdivisions, level) -> list[Body]:
+    """Sphere bodies for markers at ``points_mm`` ``(M, 3)`` of a rigid target at ``poses``
+    ``(T, 4, 4)`` (``world_from_target``)."""
+    v, f = sphere_mesh(radius_mm, subdivisions)
+    out = []
+    for name, p in zip(names, np.asarray(points_mm, dtype=float), strict=True):
+        P = np.array(poses, dtype=float).copy()
+        P[:, :3, 3] = P[:, :3, 3] + np.einsum("tij,j->ti", P[:, :3, :3], p)
+        P[:, :3, :3] = np.eye(3)
+        out.append(Body(name=f"{prefix}_{name}", vertices=v, faces=f, level=level, poses=P))
+    return out
+
+
+#: The static L-frame on the floor at the world origin: origin marker at the origin, the long
+#: arm along +x, the short arm along −y (so that it lies over the static board), in mm. Its
+#: file frame is the world frame (calib.world 'wand' origin, up z).
+LFRAME_MARKERS_MM = {
+    "origin": (0.0, 0.0, 0.0),
+    "x_near": (80.0, 0.0, 0.0),
+    "x_far": (200.0, 0.0, 0.0),
+    "y_far": (0.0, -120.0, 0.0),
+}
+LFRAME_DIAMETER_MM = 14.0
+
+
+def lframe_toml() -> str:
+    """The static L-frame in calib.wand's TOML format (``--origin-target``)."""
+    lines = [
+        "# jcor synth_render: the static L-frame at the world origin (file frame = world frame).",
+        'name = "lframe-synthetic"',
+        f"marker_diameter_mm = {LFRAME_DIAMETER_MM!r}",
+        "[markers]",
+    ]
+    for n, p in LFRAME_MARKERS_MM.items():
+        lines.append(f"{n} = [{p[0]!r}, {p[1]!r}, {p[2]!r}]")
+    return "\n".join(lines) + "\n"

@@ -80,11 +80,14 @@ def test_board_corners_in_images_match_truth(small_capture):
     rig = read_rig(small_capture.rig)
     truth = json.loads(small_capture.truth.read_text())
     board = Board.parse(truth["board"]["spec"])
-    P = np.array(truth["board"]["world_from_board"])[0]
+    poses = np.array(truth["board"]["world_from_board"])
+    # frame 0 is the static (origin) pose; frame 1 a random one
+    np.testing.assert_array_equal(poses[0], np.diag([1.0, -1.0, -1.0, 1.0]))
+    P = poses[1]
     world = board.object_points @ P[:3, :3].T + P[:3, 3]
     errors = []
     for cam in rig.cameras:
-        img = cv2.imread(str(small_capture.root / "board" / cam.name / "000000.png"), 0)
+        img = cv2.imread(str(small_capture.root / "board" / cam.name / "000001.png"), 0)
         det = board.detect(img)
         ok = np.isfinite(det[:, 0])
         errors.append(det[ok] - cam.project(world[ok]))
@@ -178,6 +181,18 @@ def test_wand_and_static_frames_match_truth(small_capture):
     assert max(errors) < 0.2  # 320×256, noise 1 grey level, no supersampling in this scene
     P = np.array(truth["static"]["world_from_board"])
     np.testing.assert_array_equal(P, np.diag([1.0, -1.0, -1.0, 1.0]))
+    # the L-frame: calib reads its file, and recon's detector finds its four markers
+    from calib.wand import read_wand
+
+    lframe = read_wand(small_capture.lframe_file)
+    assert lframe.n_markers == 4 and not lframe.collinear
+    pts = np.array(list(truth["lframe"]["markers_world_mm"].values()))
+    np.testing.assert_array_equal(pts, lframe.points)
+    for cam in rig.cameras:
+        img = cv2.imread(str(small_capture.lframe / cam.name / "000000.png"), 0)
+        blobs = detect_blobs(img)
+        d = np.linalg.norm(blobs.centroids[None] - cam.project(pts)[:, None], axis=2)
+        assert np.all(d.min(axis=1) < 0.3)
 
 
 def test_static_board_defines_the_world_and_every_camera_sees_it(tmp_path, gl_context):

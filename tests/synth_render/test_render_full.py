@@ -46,3 +46,49 @@ def test_default_rig_trial_blobs_match_projection(tmp_path, gl_context):
     )
     assert len(err) >= 0.8 * traj.n_frames * len(rig) * 5
     assert np.abs(err).max() < 0.05
+
+
+def test_calibrating_the_rendered_board_recovers_the_true_rig(tmp_path, gl_context):
+    """calib's board calibration on a rendered capture, world from board frame 0 (the static
+    pose), lands on the true rig in the truth's world frame without any alignment."""
+    from calib.rigfile import read_rig
+    from jcor.cli import main
+
+    scene = scene_from_dict(
+        {
+            "seed": 5,
+            "rig": {"width_px": 640, "height_px": 512, "focal_px": 1000.0},
+            "captures": {"trial": False, "board_frames": 20, "wand_frames": 0, "static_frames": 0},
+        }
+    )
+    out = render_capture(scene, tmp_path / "cap")
+    spec = scene.board.board.spec
+    rig_path = tmp_path / "calibrated.toml"
+    argv = [
+        "calibrate",
+        str(out.board),
+        "--board",
+        spec,
+        "-o",
+        str(rig_path),
+        "--origin",
+        "board",
+        "--origin-frame",
+        "0",
+        "--up",
+        "z",
+        "--no-progress",
+    ]
+    assert main(argv) == 0
+    truth, calibrated = read_rig(out.rig), read_rig(rig_path)
+    for a, b in zip(truth.cameras, calibrated.cameras, strict=True):
+        R = a.cam_from_world.rotation.T @ b.cam_from_world.rotation
+        angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+        print(
+            f"{a.name}: {angle:.3f} deg, {np.linalg.norm(a.center_world - b.center_world):.2f}"
+            f" mm, focal {100 * (b.K[0, 0] / a.K[0, 0] - 1):+.3f} %"
+        )
+        assert angle < 0.5  # measured 0.10-0.23 deg
+        assert np.linalg.norm(a.center_world - b.center_world) < 3.0  # measured 0.1-1.5 mm
+        assert abs(b.K[0, 0] / a.K[0, 0] - 1) < 0.005  # measured <= 0.15 %
+    assert calibrated.metadata.rms_px < 0.2  # measured 0.08 px
