@@ -249,9 +249,8 @@ class LinkFunction:
         C[1:] -= d[:, None, None] * self._paper_u
         return C
 
-    def __call__(self, d) -> LinkEvaluation:
-        """Evaluate at ``d`` (3,) mm."""
-        dv = check_shape("d", d, (3,))
+    def _evaluate(self, dv: np.ndarray):
+        """Centres (4, 2, T), lengths (3, T), Jacobian (3, 3, T), iterations, residual."""
         its, resid = 0, 0.0
         if self.model is LinkModel.PAPER:
             C, dC = self._paper_centres(dv), self._paper_dC
@@ -260,9 +259,23 @@ class LinkFunction:
             C, dC, its, resid = _consistent_centres(self._M, dv, self.mcp_reference, start)
             if not resid < 1e-10 and self._last is not None:
                 self._last = None
-                return self(dv)
+                return self._evaluate(dv)
             self._last = C
         lengths, jac = _lengths_from_centres(C, dC)
+        return C, lengths, jac, its, resid
+
+    def lengths_frames_last(self, d) -> tuple[np.ndarray, np.ndarray]:
+        """|L_i(t)| ``(3, T)`` and ∂|L_i(t)|/∂|d_k| ``(3, 3, T)``, frames last.
+
+        The optimiser's inner loop: the same numbers as :meth:`__call__` without building
+        the (T, ...) views.
+        """
+        _, lengths, jac, _, _ = self._evaluate(check_shape("d", d, (3,)))
+        return lengths, jac
+
+    def __call__(self, d) -> LinkEvaluation:
+        """Evaluate at ``d`` (3,) mm."""
+        C, lengths, jac, its, resid = self._evaluate(check_shape("d", d, (3,)))
         return LinkEvaluation(
             lengths=lengths.T,
             jacobian=jac.transpose(2, 0, 1),

@@ -116,11 +116,11 @@ def link_cost(x, links: LinkFunction) -> tuple[float, np.ndarray]:
     gradient : (6,) float
     """
     xv = check_shape("x", x, (6,))
-    ev = links(xv[:3])
-    r = xv[3:][None, :] - ev.lengths  # (T, 3)
+    lengths, jac = links.lengths_frames_last(xv[:3])  # (3, T), (3, 3, T)
+    r = xv[3:, None] - lengths
     grad = np.empty(6)
-    grad[3:] = 2.0 * r.sum(axis=0)
-    grad[:3] = -2.0 * np.einsum("ti,tik->k", r, ev.jacobian)
+    grad[3:] = 2.0 * r.sum(axis=1)
+    grad[:3] = -2.0 * (jac * r[:, None, :]).sum(axis=(0, 2))
     return float(np.sum(r * r)), grad
 
 
