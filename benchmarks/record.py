@@ -55,9 +55,14 @@ def machine_line(info: dict) -> str:
     return f"Machine: {info['cpu']}, {info['cores']} cores, Python {info['python']}; {libs}."
 
 
+def _cell(value) -> str:
+    """A table cell, with ``|`` escaped so that it does not split the cell."""
+    return str(value).replace("|", "\\|")
+
+
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    lines = ["| " + " | ".join(_cell(h) for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 
