@@ -92,3 +92,43 @@ def test_calibrating_the_rendered_board_recovers_the_true_rig(tmp_path, gl_conte
         assert np.linalg.norm(a.center_world - b.center_world) < 3.0  # measured 0.1-1.5 mm
         assert abs(b.K[0, 0] / a.K[0, 0] - 1) < 0.005  # measured <= 0.15 %
     assert calibrated.metadata.rms_px < 0.2  # measured 0.08 px
+
+
+def test_wand_calibration_with_lframe_origin_recovers_the_true_rig(tmp_path, gl_context):
+    """calib's wand calibration (true intrinsics) on the rendered wand, world from the
+    rendered static L-frame: the true rig, in the truth's world frame."""
+    from calib.rigfile import read_rig
+    from jcor.cli import main
+
+    scene = scene_from_dict(
+        {
+            "seed": 6,
+            "rig": {"width_px": 640, "height_px": 512, "focal_px": 1000.0},
+            "captures": {"trial": False, "board_frames": 0, "wand_frames": 80, "static_frames": 1},
+        }
+    )
+    out = render_capture(scene, tmp_path / "cap")
+    rig_path = tmp_path / "calibrated.toml"
+    argv = [
+        "calibrate",
+        str(out.wand),
+        "--wand",
+        str(out.wand_file),
+        "--intrinsics",
+        str(out.rig),
+        "-o",
+        str(rig_path),
+        "--origin-capture",
+        str(out.lframe),
+        "--origin-target",
+        str(out.lframe_file),
+        "--no-progress",
+    ]
+    assert main(argv) == 0
+    truth, calibrated = read_rig(out.rig), read_rig(rig_path)
+    for a, b in zip(truth.cameras, calibrated.cameras, strict=True):
+        R = a.cam_from_world.rotation.T @ b.cam_from_world.rotation
+        angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+        assert angle < 0.05  # measured 0.007-0.014 deg
+        assert np.linalg.norm(a.center_world - b.center_world) < 0.5  # measured 0.10-0.23 mm
+    assert abs(calibrated.metadata.wand_length_error_mean_mm) < 0.05  # measured 0.000 mm
