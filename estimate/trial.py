@@ -105,8 +105,9 @@ def prepare_finger(traj: Trajectory, options: EstimateOptions, name: str | None 
     Raises
     ------
     TrialInputError
-        For a missing marker, a marker with no samples, non-finite values, implausible units
-        (e.g. metres), or fewer than ``options.min_frames`` usable frames.
+        For a missing marker, a marker with no samples, implausible units (e.g. metres), or
+        fewer than ``options.min_frames`` usable frames. (Non-finite values never reach here:
+        :class:`recon.trajectory.Trajectory` refuses them, naming the frame and marker.)
     """
     label = _trial_label(traj, name)
     names = (*options.finger_markers, *options.hand_markers)
@@ -117,13 +118,7 @@ def prepare_finger(traj: Trajectory, options: EstimateOptions, name: str | None 
             f"(the trial has {', '.join(traj.markers) or 'no markers'}); the estimate needs "
             f"{', '.join(names)}"
         )
-    sub = traj.select(names).positions
-    if np.isinf(sub).any():
-        t, m, _ = np.argwhere(np.isinf(sub))[0]
-        raise TrialInputError(
-            f"{label}: marker {names[m]} is infinite at frame {t + traj.first_frame}; "
-            "mark gaps with NaN (empty cells)"
-        )
+    sub = traj.select(names).positions  # finite or NaN: Trajectory refuses infinities
     present = np.isfinite(sub).all(axis=2)
     for m, marker in enumerate(names):
         if not present[:, m].any():
