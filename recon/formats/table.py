@@ -55,7 +55,9 @@ def parse_cells(
     n_cols = len(rows[0]) if rows else 0
     cells = np.array(rows, dtype=str).reshape(len(rows), n_cols)
     cells = np.char.strip(cells)
-    cells[cells == ""] = "nan"
+    # np.where widens the string dtype; assigning "nan" into an all-empty '<U1' array would
+    # truncate it to "n".
+    cells = np.where(cells == "", "nan", cells)
     try:
         values = cells.astype(np.float64)
     except ValueError:
