@@ -12,21 +12,15 @@ Shapes: ``(T, 3)`` joint angles in degrees (DIP, PIP, MCP); ``(T, M, 3)`` marker
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import StrEnum
 
 import numpy as np
 
+from estimate.trial import FINGER_MARKERS, HAND_MARKERS
+from estimate.wrist_frame import Hand
 from jcor.shapes import check_shape
 from synth_render.finger import FingerGeometry, planar_finger
 
-FINGER_MARKERS = ("TIP2", "DIP2", "PIP2", "MCP2")
-HAND_MARKERS = ("MCP3", "RWRA", "RWRB")
 SEED_MARKERS = FINGER_MARKERS + HAND_MARKERS
-
-
-class Hand(StrEnum):
-    RIGHT = "right"
-    LEFT = "left"
 
 
 @dataclass(frozen=True, kw_only=True)
