@@ -49,6 +49,14 @@ class EstimateOptions:
         Fewer usable frames than this is an error.
     min_flexion_range_deg, max_se_mm : float
         Identifiability thresholds (see :mod:`estimate.identifiability`).
+    reject_outliers : bool
+        Leave out frames whose worst link-length residual exceeds
+        ``max(outlier_floor_mm, outlier_k × robust sd)`` of all residuals, and fit again (at
+        most ``max_rejection_rounds`` times). A mislabelled or badly triangulated marker
+        breaks the link lengths of that frame by millimetres; one such frame pulls a
+        least-squares fit. The frames left out are reported in ``TrialResult.rejected``.
+    outlier_k, outlier_floor_mm : float
+    max_rejection_rounds : int
     """
 
     hand: Hand = Hand.RIGHT
@@ -58,6 +66,10 @@ class EstimateOptions:
     min_frames: int = 10
     min_flexion_range_deg: float = 15.0
     max_se_mm: float = 2.0
+    reject_outliers: bool = True
+    outlier_k: float = 5.0
+    outlier_floor_mm: float = 1.0
+    max_rejection_rounds: int = 3
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hand", Hand(self.hand))
@@ -188,6 +200,9 @@ class TrialResult:
     converged : bool
     message : str
     used : (T,) bool
+        Frames that entered the final fit.
+    rejected : (T,) bool
+        Complete frames left out as outliers (see ``EstimateOptions.reject_outliers``).
     at_upper_bound : (6,) bool
     hand_check : HandCheck
     """
@@ -212,12 +227,43 @@ class TrialResult:
     converged: bool
     message: str
     used: np.ndarray
+    rejected: np.ndarray
     at_upper_bound: np.ndarray
     hand_check: HandCheck
 
     @property
     def flexion_range_deg(self) -> np.ndarray:
         return self.identifiability.flexion_range_deg
+
+
+def _fit_rejecting_outliers(finger: FingerInWrist, opts: EstimateOptions, label: str):
+    """Fit eq 14, then refit without frames whose link lengths break (see EstimateOptions)."""
+    used = finger.used.copy()
+    rejected = np.zeros_like(used)
+    fit = fit_link_model(finger.markers_wrist[used][:, :, :2], opts.solver)
+    rounds = opts.max_rejection_rounds if opts.reject_outliers else 0
+    for _ in range(rounds):
+        residual = fit.L_mm[None, :] - fit.links.lengths  # (U, 3)
+        centred = residual - np.median(residual, axis=0)
+        robust_sd = 1.4826 * float(np.median(np.abs(centred)))
+        limit = max(opts.outlier_floor_mm, opts.outlier_k * robust_sd)
+        bad = np.abs(centred).max(axis=1) > limit
+        if not bad.any() or used.sum() - bad.sum() < opts.min_frames:
+            break
+        frames = np.flatnonzero(used)[bad]
+        used[frames] = False
+        rejected[frames] = True
+        fit = fit_link_model(finger.markers_wrist[used][:, :, :2], opts.solver)
+    if rejected.any():
+        log.warning(
+            "%s: left out %d frames whose link lengths break by more than %.1f mm (first: "
+            "frame index %d); check the labelling there",
+            label,
+            int(rejected.sum()),
+            limit,
+            int(np.flatnonzero(rejected)[0]),
+        )
+    return used, rejected, fit
 
 
 def estimate_trial(
@@ -241,15 +287,14 @@ def estimate_trial(
     opts = options or EstimateOptions()
     label = _trial_label(traj, name)
     finger = prepare_finger(traj, opts, label)
-    xy = finger.markers_xy
-    fit = fit_link_model(xy, opts.solver)
+    used, rejected, fit = _fit_rejecting_outliers(finger, opts, label)
     if not fit.converged:
         log.warning("%s: the optimiser did not converge (%s)", label, fit.message)
     T = traj.n_frames
     flex = np.full((T, 3), np.nan)
-    flex[finger.used] = chain_flexion_deg(fit.links.centres, opts.solver.mcp_reference)
+    flex[used] = chain_flexion_deg(fit.links.centres, opts.solver.mcp_reference)
     ident = assess(
-        flex[finger.used],
+        flex[used],
         fit.links,
         fit.L_mm,
         min_range_deg=opts.min_flexion_range_deg,
@@ -264,13 +309,13 @@ def estimate_trial(
             "%s: %s ended on its upper bound; raise the bound if that is real", label, names[k]
         )
     centres = np.full((T, 4, 3), np.nan)
-    centres[finger.used, :, :2] = fit.links.centres
-    centres[finger.used, :, 2] = finger.markers_wrist[finger.used, :, 2]
+    centres[used, :, :2] = fit.links.centres
+    centres[used, :, 2] = finger.markers_wrist[used, :, 2]
     before = np.full((T, 3), np.nan)
     links = finger.markers_wrist[:, 1:, :2] - finger.markers_wrist[:, :-1, :2]
-    before[finger.used] = np.linalg.norm(links[finger.used], axis=2)
+    before[used] = np.linalg.norm(links[used], axis=2)
     after = np.full((T, 3), np.nan)
-    after[finger.used] = fit.links.lengths
+    after[used] = fit.links.lengths
     d_report = tuple(
         float(v) if ok else None for v, ok in zip(fit.d_mm, ident.identifiable, strict=True)
     )
@@ -294,7 +339,8 @@ def estimate_trial(
         iterations=fit.evaluations,
         converged=fit.converged,
         message=fit.message,
-        used=finger.used,
+        used=used,
+        rejected=rejected,
         at_upper_bound=fit.at_upper_bound,
         hand_check=finger.hand_check,
     )

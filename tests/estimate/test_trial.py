@@ -162,3 +162,25 @@ def test_wrong_hand_flag_is_warned(rng, caplog):
         result = estimate_trial(traj, EstimateOptions(hand="right"))
     assert result.hand_check.agrees is False
     assert "look like a left hand, but --hand right" in caplog.text
+
+
+def test_frames_with_broken_link_lengths_are_left_out_and_reported(rng):
+    traj, model, *_ = synthetic_trial(rng=rng)
+    pos = np.array(traj.positions)
+    bad = np.arange(100, 115)
+    pos[bad, 0], pos[bad, 1] = traj.positions[bad, 1], traj.positions[bad, 0]  # TIP2 ↔ DIP2
+    swapped = traj.replace(positions=pos)
+    robust = estimate_trial(swapped)
+    assert np.flatnonzero(robust.rejected).tolist() == bad.tolist()
+    assert not robust.used[bad].any()
+    np.testing.assert_allclose(_fit(robust), _truth(model), atol=0.01)
+    plain = estimate_trial(swapped, EstimateOptions(reject_outliers=False))
+    assert not plain.rejected.any()
+    assert np.abs(_fit(plain) - _truth(model)).max() > 0.2
+
+
+def test_noisy_but_clean_data_lose_no_frames(rng):
+    traj, *_ = synthetic_trial(rng=rng, noise_mm=0.3)
+    assert not estimate_trial(traj).rejected.any()
+    paper = estimate_trial(traj, EstimateOptions(solver=SolverOptions(model="paper")))
+    assert not paper.rejected.any()  # the paper model's bias is not mistaken for outliers
