@@ -263,7 +263,7 @@ def run_validation(
 
         t0 = time.perf_counter()
         try:
-            rec = reconstruct(cap.trial, calib.rig, markerset, ReconOptions())
+            rec = reconstruct(cap.trial, calib.rig, markerset, ReconOptions(progress=opts.progress))
         except JcorError as exc:
             raise JcorError(f"validate: reconstruction of {name} failed: {exc}") from exc
         write_trajectory(out / "trials" / f"{name}.c3d", rec.trajectory)
