@@ -20,13 +20,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
 from jcor.shapes import check_shape
 from recon.triangulate import ViewGeometry, refine_points, triangulate_dlt
 
-__all__ = ["FramePoints", "MatchOptions", "epipolar_distance_px", "match_points"]
+__all__ = ["FramePoints", "MatchOptions", "epipolar_distance_px", "match_frames", "match_points"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -112,11 +113,7 @@ def epipolar_distance_px(geometry: ViewGeometry, i: int, j: int, xy_i, xy_j) -> 
     """
     a = check_shape("xy_i", xy_i, (None, 2))
     b = check_shape("xy_j", xy_j, (None, 2))
-    P = geometry.cam_from_world
-    Ri, ti, Rj, tj = P[i, :, :3], P[i, :, 3], P[j, :, :3], P[j, :, 3]
-    R = Rj @ Ri.T
-    t = tj - R @ ti
-    E = _skew(t) @ R  # x_j^T E x_i = 0
+    E = _essential(geometry, i, j)
     ah = np.column_stack([a, np.ones(len(a))])
     bh = np.column_stack([b, np.ones(len(b))])
     lj = ah @ E.T  # lines in view j, (n_i, 3)
@@ -153,138 +150,255 @@ def match_points(
     -------
     FramePoints
     """
-    opt = options or MatchOptions()
     C = len(geometry)
     if len(xy) != C:
         raise ValueError(f"xy: expected {C} cameras' blobs, got {len(xy)}")
     obs = [check_shape(f"xy[{c}]", v, (None, 2)) for c, v in enumerate(xy)]
+    return match_frames(
+        geometry,
+        [obs],
+        radius_px=None if radius_px is None else [radius_px],
+        merged=None if merged is None else [merged],
+        options=options,
+    )[0]
+
+
+def match_frames(
+    geometry: ViewGeometry,
+    xy: Sequence[Sequence[np.ndarray]],
+    *,
+    radius_px: Sequence[Sequence[np.ndarray]] | None = None,
+    merged: Sequence[Sequence[np.ndarray]] | None = None,
+    options: MatchOptions | None = None,
+) -> list[FramePoints]:
+    """:func:`match_points` for many frame sets at once (vectorised across the frames).
+
+    Every frame set is matched on its own, exactly as :func:`match_points` does (the same
+    candidates, the same greedy acceptance and so the same points), but the epipolar search,
+    the support search, and the triangulation and refinement of all hypotheses run as single
+    array operations over the frames. Use chunks of some tens of frames.
+
+    Parameters
+    ----------
+    geometry : ViewGeometry
+        C cameras.
+    xy : sequence (T frames) of sequences of C arrays (n_tc, 2)
+        Undistorted, normalised blob centres per frame and camera.
+    radius_px : like ``xy`` with arrays (n_tc,), optional
+    merged : like ``xy`` with bool arrays (n_tc,), optional
+    options : MatchOptions, optional
+
+    Returns
+    -------
+    list of T FramePoints
+    """
+    opt = options or MatchOptions()
+    C = len(geometry)
+    T = len(xy)
+    for k, frame in enumerate(xy):
+        if len(frame) != C:
+            raise ValueError(f"xy[{k}]: expected {C} cameras' blobs, got {len(frame)}")
+    for name, extra in (("radius_px", radius_px), ("merged", merged)):
+        if extra is not None and len(extra) != T:
+            raise ValueError(f"{name}: expected {T} frames, got {len(extra)}")
+    if T == 0:
+        return []
+    cams = [
+        _CameraBlobs.stack(
+            [xy[k][c] for k in range(T)],
+            None if radius_px is None else [radius_px[k][c] for k in range(T)],
+            None if merged is None else [merged[k][c] for k in range(T)],
+            name=f"camera {c}",
+        )
+        for c in range(C)
+    ]
+    return _match_stacked(geometry, cams, T, merged is not None, opt)
+
+
+@dataclass(frozen=True)
+class _CameraBlobs:
+    """One camera's blobs over T frames: flat arrays, frame offsets and a padded copy."""
+
+    flat: np.ndarray  # (n, 2)
+    offsets: np.ndarray  # (T + 1,)
+    padded: np.ndarray  # (T, m, 2), NaN beyond each frame's count
+    radius: np.ndarray | None  # (n,)
+    merged: np.ndarray  # (n,) bool
+
+    @classmethod
+    def stack(cls, xy, radius, merged, *, name: str) -> _CameraBlobs:
+        arrs = [check_shape(f"xy ({name}, frame {k})", v, (None, 2)) for k, v in enumerate(xy)]
+        counts = np.array([len(a) for a in arrs], dtype=np.int64)
+        offsets = np.concatenate([[0], np.cumsum(counts)])
+        flat = np.concatenate(arrs).astype(np.float64, copy=False) if arrs else np.zeros((0, 2))
+        m = int(counts.max(initial=0))
+        padded = np.full((len(arrs), m, 2), np.nan)
+        if flat.size:
+            frame = np.repeat(np.arange(len(arrs)), counts)
+            padded[frame, np.arange(len(flat)) - offsets[frame]] = flat
+        rad = None
+        if radius is not None:
+            rad = np.concatenate([np.asarray(r, np.float64).reshape(-1) for r in radius])
+        mer = np.zeros(len(flat), bool)
+        if merged is not None:
+            mer = np.concatenate([np.asarray(v, bool).reshape(-1) for v in merged])
+        for label, v in (("radius_px", rad), ("merged", mer)):
+            if v is not None and len(v) != len(flat):
+                raise ValueError(f"{label} ({name}): expected {len(flat)} values, got {len(v)}")
+        return cls(flat, offsets, padded, rad, mer)
+
+
+def _essential(geometry: ViewGeometry, i: int, j: int) -> np.ndarray:
     P = geometry.cam_from_world
-    # 1. Pairwise candidates by epipolar distance, triangulated from two views.
-    hyp_cams: list[np.ndarray] = []
-    hyp_pts: list[np.ndarray] = []
+    Ri, ti, Rj, tj = P[i, :, :3], P[i, :, 3], P[j, :, :3], P[j, :, 3]
+    R = Rj @ Ri.T
+    return _skew(tj - R @ ti) @ R  # x_j^T E x_i = 0
+
+
+def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FramePoints]:
+    C = len(cams)
+    P = geometry.cam_from_world
     R = P[:, :, :3]
+    f = geometry.focal_px
+    # 1. Pairwise candidates by epipolar distance, triangulated from two views (midpoint).
+    hyp_t, hyp_h, hyp_x = [], [], []
     for i in range(C):
         for j in range(i + 1, C):
-            if len(obs[i]) == 0 or len(obs[j]) == 0:
+            a, b = cams[i].padded, cams[j].padded  # (T, m_i, 2), (T, m_j, 2)
+            if a.shape[1] == 0 or b.shape[1] == 0:
                 continue
-            d = epipolar_distance_px(geometry, i, j, obs[i], obs[j])
-            ai, bj = np.nonzero(d <= opt.epipolar_tol_px)
-            if ai.size == 0:
+            E = _essential(geometry, i, j)
+            ah = np.concatenate([a, np.ones((*a.shape[:2], 1))], axis=-1)
+            bh = np.concatenate([b, np.ones((*b.shape[:2], 1))], axis=-1)
+            lj = ah @ E.T  # (T, m_i, 3) lines in view j
+            li = bh @ E  # (T, m_j, 3) lines in view i
+            alg = np.abs(np.einsum("tak,tbk->tab", lj, bh))
+            with np.errstate(invalid="ignore"):
+                nj = np.maximum(np.sqrt(lj[..., 0] ** 2 + lj[..., 1] ** 2), 1e-300)
+                ni = np.maximum(np.sqrt(li[..., 0] ** 2 + li[..., 1] ** 2), 1e-300)
+                d = 0.5 * (alg / nj[:, :, None] * f[j] + alg / ni[:, None, :] * f[i])
+                tt, ai, bj = np.nonzero(d <= opt.epipolar_tol_px)
+            if tt.size == 0:
                 continue
-            # Two-view point: midpoint of the closest approach of the two rays.
-            di = np.column_stack([obs[i][ai], np.ones(ai.size)]) @ R[i]  # R^T x, row-wise
-            dj = np.column_stack([obs[j][bj], np.ones(bj.size)]) @ R[j]
+            xi = a[tt, ai]
+            xj = b[tt, bj]
+            di = xi @ R[i, :2] + R[i, 2]  # R^T [x, 1], row-wise
+            dj = xj @ R[j, :2] + R[j, 2]
             w0 = geometry.centers[i] - geometry.centers[j]
-            a, b, c = (di * di).sum(1), (di * dj).sum(1), (dj * dj).sum(1)
-            e, f = di @ w0, dj @ w0
-            den = a * c - b * b
-            ok = den > 1e-12 * a * c
+            aa, bb, cc = (di * di).sum(1), (di * dj).sum(1), (dj * dj).sum(1)
+            e, g = di @ w0, dj @ w0
+            den = aa * cc - bb * bb
+            ok = den > 1e-12 * aa * cc
             with np.errstate(divide="ignore", invalid="ignore"):
-                si = (b * f - c * e) / den
-                tj = (a * f - b * e) / den
-            ok &= (si > 0) & (tj > 0)  # in front of both cameras
+                si = (bb * g - cc * e) / den
+                sj = (aa * g - bb * e) / den
+            ok &= (si > 0) & (sj > 0)  # in front of both cameras
             if not ok.any():
                 continue
             X = 0.5 * (
                 geometry.centers[i]
                 + si[ok, None] * di[ok]
                 + geometry.centers[j]
-                + tj[ok, None] * dj[ok]
+                + sj[ok, None] * dj[ok]
             )
             h = np.full((int(ok.sum()), C), -1, dtype=np.int64)
             h[:, i], h[:, j] = ai[ok], bj[ok]
-            hyp_cams.append(h)
-            hyp_pts.append(X)
-    if not hyp_cams:
-        return FramePoints.empty(C)
-    H = np.concatenate(hyp_cams)
-    X2 = np.concatenate(hyp_pts)
-    # 2. Support from the other views.
+            hyp_t.append(tt[ok])
+            hyp_h.append(h)
+            hyp_x.append(X)
+    if not hyp_h:
+        return [FramePoints.empty(C) for _ in range(T)]
+    tf = np.concatenate(hyp_t)
+    H = np.concatenate(hyp_h)
+    X2 = np.concatenate(hyp_x)
+    # 2. Support from the other views: the nearest blob of the same frame.
     for k in range(C):
-        if len(obs[k]) == 0:
+        pad = cams[k].padded
+        if pad.shape[1] == 0:
             continue
-        free = H[:, k] < 0
-        if not free.any():
+        free = np.nonzero(H[:, k] < 0)[0]
+        if free.size == 0:
             continue
-        Xc = X2[free] @ P[k, :, :3].T + P[k, :, 3]
-        ok = Xc[:, 2] > 0
+        Xc = X2[free] @ R[k].T + P[k, :, 3]
         with np.errstate(divide="ignore", invalid="ignore"):
             proj = Xc[:, :2] / Xc[:, 2:3]
-        dist = np.linalg.norm(proj[:, None, :] - obs[k][None, :, :], axis=-1)
-        dist *= geometry.focal_px[k]
+            diff = proj[:, None, :] - pad[tf[free]]
+            dist = np.sqrt((diff**2).sum(axis=-1)) * f[k]  # (n, m_k)
+        dist[np.isnan(dist)] = np.inf
         nearest = np.argmin(dist, axis=1)
-        good = ok & (dist[np.arange(len(nearest)), nearest] <= opt.support_tol_px)
-        col = H[free, k]
-        col[good] = nearest[good]
-        H[free, k] = col
-    # Duplicates (a 4-view point is found by all 6 pairs).
-    H = np.unique(H, axis=0)
+        good = (Xc[:, 2] > 0) & (dist[np.arange(free.size), nearest] <= opt.support_tol_px)
+        H[free[good], k] = nearest[good]
+    # Duplicates (a 4-view point is found by all 6 pairs), per frame.
+    U = np.unique(np.column_stack([tf, H]), axis=0)
+    tf, H = U[:, 0], U[:, 1:]
     n_views = (H >= 0).sum(axis=1)
-    H = H[n_views >= opt.min_views]
+    sel = n_views >= opt.min_views
+    tf, H = tf[sel], H[sel]
     if len(H) == 0:
-        return FramePoints.empty(C)
+        return [FramePoints.empty(C) for _ in range(T)]
+    # Global blob ids (into each camera's flat arrays), -1 where absent.
+    G = np.where(H >= 0, H + np.stack([cams[c].offsets[tf] for c in range(C)], axis=1), -1)
     # 3. Refine every hypothesis on its full support; drop the poorly fitting ones.
-    obs_h = _gather(obs, H)
-    X = triangulate_dlt(P, obs_h)
-    X, res = refine_points(P, geometry.focal_px, obs_h, X)
+    obs_h = _gather_flat(cams, G)
+    X, res = refine_points(P, f, obs_h, triangulate_dlt(P, obs_h))
     keep = np.isfinite(res) & (res <= opt.max_residual_px)
-    H, X, res = H[keep], X[keep], res[keep]
+    tf, H, G, X, res = tf[keep], H[keep], G[keep], X[keep], res[keep]
     n_views = (H >= 0).sum(axis=1)
-    # 4. Greedy acceptance: most views, then smallest residual; blobs used once.
-    order = np.lexsort((res, -n_views))
-    capacity = [
-        np.where(np.asarray(merged[c], bool), 2, 1) if merged is not None else np.ones(len(o), int)
-        for c, o in enumerate(obs)
-    ]
-    used = [np.zeros(len(o), int) for o in obs]
+    # 4. Greedy acceptance per frame: most views, then smallest residual; blobs used once.
+    order = np.lexsort((res, -n_views, tf))
+    capacity = [np.where(cb.merged, 2, 1).tolist() if has_merged else None for cb in cams]
+    used = [[0] * len(cb.flat) for cb in cams]
+    rows = G.tolist()
     chosen = []
-    for h in order:
-        row = H[h]
-        cams = np.nonzero(row >= 0)[0]
-        if all(used[c][row[c]] < capacity[c][row[c]] for c in cams):
-            for c in cams:
-                used[c][row[c]] += 1
+    for h in order.tolist():
+        row = rows[h]
+        fits = True
+        for c in range(C):
+            g = row[c]
+            if g >= 0 and used[c][g] >= (capacity[c][g] if has_merged else 1):
+                fits = False
+                break
+        if fits:
+            for c in range(C):
+                if row[c] >= 0:
+                    used[c][row[c]] += 1
             chosen.append(h)
     chosen = np.asarray(chosen, dtype=np.int64)
-    H, X, res = H[chosen].copy(), X[chosen], res[chosen]
+    tf, H, G, X, res = tf[chosen], H[chosen].copy(), G[chosen].copy(), X[chosen], res[chosen]
     # 5. Views from merged blobs are less accurate: leave them out where enough others remain.
-    if merged is not None and len(H):
+    if has_merged and len(H):
         is_m = np.zeros(H.shape, bool)
         for c in range(C):
-            sel = H[:, c] >= 0
-            if sel.any():
-                is_m[sel, c] = np.asarray(merged[c], bool)[H[sel, c]]
+            s = G[:, c] >= 0
+            is_m[s, c] = cams[c].merged[G[s, c]]
         clean = ((H >= 0) & ~is_m).sum(axis=1)
         redo = is_m.any(axis=1) & (clean >= opt.min_views)
         if redo.any():
             H[redo] = np.where(is_m[redo], -1, H[redo])
-            obs_r = _gather(obs, H[redo])
-            Xr, rr = refine_points(P, geometry.focal_px, obs_r, triangulate_dlt(P, obs_r))
-            X[redo], res[redo] = Xr, rr
-    diam = _diameters(P, geometry, X, H, radius_px)
-    return FramePoints(X, res, H, diam)
+            G[redo] = np.where(is_m[redo], -1, G[redo])
+            obs_r = _gather_flat(cams, G[redo])
+            X[redo], res[redo] = refine_points(P, f, obs_r, triangulate_dlt(P, obs_r))
+    diam = _diameters_flat(P, f, X, G, cams)
+    bounds = np.searchsorted(tf, np.arange(T + 1))
+    return [FramePoints(X[a:b], res[a:b], H[a:b], diam[a:b]) for a, b in pairwise(bounds.tolist())]
 
 
-def _gather(obs: Sequence[np.ndarray], H: np.ndarray) -> np.ndarray:
-    """(C, n, 2) observations for hypothesis table ``H`` (n, C), NaN where -1."""
-    C = H.shape[1]
-    out = np.full((C, H.shape[0], 2), np.nan)
-    for c in range(C):
-        sel = H[:, c] >= 0
-        if sel.any():
-            out[c, sel] = obs[c][H[sel, c]]
+def _gather_flat(cams: Sequence[_CameraBlobs], G: np.ndarray) -> np.ndarray:
+    """(C, n, 2) observations for global blob table ``G`` (n, C), NaN where -1."""
+    out = np.full((len(cams), G.shape[0], 2), np.nan)
+    for c, cb in enumerate(cams):
+        s = G[:, c] >= 0
+        out[c, s] = cb.flat[G[s, c]]
     return out
 
 
-def _diameters(P, geometry, X, H, radius_px) -> np.ndarray:
-    if radius_px is None or len(X) == 0:
+def _diameters_flat(P, focal_px, X, G, cams) -> np.ndarray:
+    if len(X) == 0 or any(cb.radius is None for cb in cams):
         return np.full(len(X), np.nan)
-    depth = np.einsum("cij,nj->nci", P[:, :, :3], X)[..., 2] + P[None, :, 2, 3]  # (n, C)
-    d = np.full(H.shape, np.nan)
-    for c in range(H.shape[1]):
-        sel = H[:, c] >= 0
-        if sel.any():
-            r = np.asarray(radius_px[c], dtype=np.float64)[H[sel, c]]
-            d[sel, c] = 2.0 * r * depth[sel, c] / geometry.focal_px[c]
+    depth = X @ P[:, 2, :3].T + P[None, :, 2, 3]  # (n, C)
+    d = np.full(G.shape, np.nan)
+    for c, cb in enumerate(cams):
+        s = G[:, c] >= 0
+        d[s, c] = 2.0 * cb.radius[G[s, c]] * depth[s, c] / focal_px[c]
     cnt = np.isfinite(d).sum(axis=1)
     return np.where(cnt > 0, np.nansum(d, axis=1) / np.maximum(cnt, 1), np.nan)

@@ -26,11 +26,13 @@ from recon.detect import DetectOptions
 from recon.frames import Capture, SkippedFrame, SourceKind, check_image_size, open_capture
 from recon.label import Labelling, LabelOptions, label_tracks
 from recon.markerset import MarkerSet, default_markerset, read_markerset
-from recon.match import FramePoints, MatchOptions, match_points
+from recon.match import FramePoints, MatchOptions, match_frames
 from recon.track import TrackOptions, Tracks, link_tracks
 from recon.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
+
+_MATCH_CHUNK = 64  # frame sets matched and triangulated in one vectorised call
 
 __all__ = [
     "MarkerSummary",
@@ -385,21 +387,25 @@ def reconstruct(
         for k, n in enumerate(lens):
             xy[c][k] = und[pos : pos + n]
             pos += n
-    frames = []
+    frames: list[FramePoints] = []
     empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
-    for k in tqdm(
-        range(T), desc="triangulate", unit="frame", disable=not opt.progress, leave=False
-    ):
-        per = [blobs[c][k] if blobs[c][k] is not None else empty for c in range(C)]
-        frames.append(
-            match_points(
-                geo,
-                [xy[c][k] for c in range(C)],
-                radius_px=[p[1] for p in per],
-                merged=[p[2] for p in per],
-                options=opt.match,
+    bar = tqdm(total=T, desc="triangulate", unit="frame", disable=not opt.progress, leave=False)
+    with bar:
+        for a in range(0, T, _MATCH_CHUNK):
+            ks = range(a, min(a + _MATCH_CHUNK, T))
+            per = [
+                [blobs[c][k] if blobs[c][k] is not None else empty for c in range(C)] for k in ks
+            ]
+            frames.extend(
+                match_frames(
+                    geo,
+                    [[xy[c][k] for c in range(C)] for k in ks],
+                    radius_px=[[p[1] for p in pk] for pk in per],
+                    merged=[[p[2] for p in pk] for pk in per],
+                    options=opt.match,
+                )
             )
-        )
+            bar.update(len(ks))
     track_opt = opt.track or TrackOptions(gate_mm=_gate_from_markerset(ms))
     tracks = link_tracks(frames, track_opt)
     lab = label_tracks(

@@ -104,6 +104,10 @@ def _rms(err: np.ndarray, seen: np.ndarray) -> np.ndarray:
 def triangulate_dlt(cam_from_world, xy) -> np.ndarray:
     """Linear (DLT) triangulation of N points from C views at once.
 
+    The homogeneous point is the eigenvector of the smallest eigenvalue of ``AᵀA`` (a batched
+    4×4 symmetric eigen-solve, the same solution as the SVD of ``A`` at a fraction of the
+    cost), in world coordinates centred on the cameras and scaled to ~1, with unit rows.
+
     Parameters
     ----------
     cam_from_world : (C, 3, 4) float
@@ -124,6 +128,8 @@ def triangulate_dlt(cam_from_world, xy) -> np.ndarray:
         return out
     seen = _observed(obs)
     ok = seen.sum(axis=0) >= 2
+    if not ok.any():
+        return out
     # Precondition: world coordinates relative to the camera centroid, scaled to ~1.
     R, t = P[:, :, :3], P[:, :, 3]
     centers = -np.einsum("cji,cj->ci", R, t)
@@ -133,15 +139,12 @@ def triangulate_dlt(cam_from_world, xy) -> np.ndarray:
     T[:3, :3] *= scale
     T[:3, 3] = c0
     Pn = P @ T  # (C, 3, 4)
-    x = np.nan_to_num(obs)
-    rows1 = x[..., 0:1] * Pn[:, None, 2, :] - Pn[:, None, 0, :]  # (C, N, 4)
-    rows2 = x[..., 1:2] * Pn[:, None, 2, :] - Pn[:, None, 1, :]
-    A = np.concatenate([rows1, rows2], axis=0)  # (2C, N, 4)
-    A /= np.maximum(np.linalg.norm(A, axis=-1, keepdims=True), 1e-300)
-    A *= np.concatenate([seen, seen], axis=0)[..., None]
-    A = np.transpose(A, (1, 0, 2))  # (N, 2C, 4)
-    _, _, vt = np.linalg.svd(A[ok])
-    Xh = vt[:, -1, :]
+    x = np.nan_to_num(obs[:, ok])  # (C, n, 2)
+    A = x[..., :, None] * Pn[:, None, None, 2, :] - Pn[:, None, :2, :]  # (C, n, 2, 4)
+    A *= seen[:, ok, None, None] / np.maximum(np.linalg.norm(A, axis=-1, keepdims=True), 1e-300)
+    M = np.einsum("cnri,cnrj->nij", A, A)  # (n, 4, 4) = AᵀA
+    _, v = np.linalg.eigh(M)
+    Xh = v[:, :, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
         Xn = Xh[:, :3] / Xh[:, 3:4]
     out[ok] = Xn * scale + c0
@@ -166,8 +169,13 @@ def reprojection_errors_px(cam_from_world, focal_px, xy, points) -> np.ndarray:
     return np.linalg.norm(proj - obs, axis=-1) * f[:, None]
 
 
-def refine_points(cam_from_world, focal_px, xy, points, iterations: int = 6):
+def refine_points(
+    cam_from_world, focal_px, xy, points, iterations: int = 10, step_tol_mm: float = 1e-6
+):
     """Gauss-Newton refinement of each point on its reprojection error (vectorised).
+
+    Each point stops as soon as its step is below ``step_tol_mm`` (from a DLT start that is
+    after one or two steps); ``iterations`` caps the count.
 
     Parameters
     ----------
@@ -179,6 +187,9 @@ def refine_points(cam_from_world, focal_px, xy, points, iterations: int = 6):
     points : (N, 3) float
         Starting points (e.g. from :func:`triangulate_dlt`), mm.
     iterations : int
+        Most Gauss-Newton steps per point.
+    step_tol_mm : float
+        A point has converged when no coordinate moves more than this, mm.
 
     Returns
     -------
@@ -192,32 +203,34 @@ def refine_points(cam_from_world, focal_px, xy, points, iterations: int = 6):
     f = check_shape("focal_px", focal_px, (P.shape[0],))
     seen = _observed(obs)
     valid = np.isfinite(X).all(axis=1) & (seen.sum(axis=0) >= 2)
-    R = P[:, :, :3]
-    w = (seen * f[:, None])[..., None]  # (C, N, 1)
-    x_obs = np.nan_to_num(obs)
+    R, t = P[:, :, :3], P[:, :, 3]
+    idx = np.nonzero(valid)[0]
+    w = seen[:, idx] * f[:, None]  # (C, n)
+    x_obs = np.nan_to_num(obs[:, idx])  # (C, n, 2)
+    Xv = X[idx]
+    eye = 1e-12 * np.eye(3)
     for _ in range(iterations):
-        if not valid.any():
+        if idx.size == 0:
             break
-        Xv = X[valid]
-        Xc, proj = _project(P, Xv)
-        z = Xc[..., 2]
-        r = (proj - x_obs[:, valid]) * w[:, valid]  # (C, n, 2)
-        inv_z = 1.0 / z
-        # d(proj)/d(Xc): [[1/z, 0, -x/z^2], [0, 1/z, -y/z^2]]
-        dp = np.zeros((*Xc.shape[:2], 2, 3))
-        dp[..., 0, 0] = inv_z
-        dp[..., 1, 1] = inv_z
-        dp[..., 0, 2] = -Xc[..., 0] * inv_z**2
-        dp[..., 1, 2] = -Xc[..., 1] * inv_z**2
-        J = np.einsum("cnij,cjk->cnik", dp, R) * w[:, valid, :, None]  # (C, n, 2, 3)
-        if not (np.isfinite(J).all() and np.isfinite(r).all()):
-            J, r = np.nan_to_num(J), np.nan_to_num(r)
-        JtJ = np.einsum("cnij,cnik->njk", J, J) + 1e-12 * np.eye(3)
-        Jtr = np.einsum("cnij,cni->nj", J, r)
+        Xc = np.einsum("cij,nj->cni", R, Xv) + t[:, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv_z = 1.0 / Xc[..., 2]
+            proj = Xc[..., :2] * inv_z[..., None]
+            s = w * inv_z  # (C, n)
+            r = (proj - x_obs) * w[..., None]  # (C, n, 2)
+            # d(proj)/dX = (R[0|1] - proj * R[2]) / z, weighted into px.
+            Jx = (R[:, None, 0, :] - proj[..., 0:1] * R[:, None, 2, :]) * s[..., None]
+            Jy = (R[:, None, 1, :] - proj[..., 1:2] * R[:, None, 2, :]) * s[..., None]
+        if not (np.isfinite(Jx).all() and np.isfinite(Jy).all() and np.isfinite(r).all()):
+            Jx, Jy, r = np.nan_to_num(Jx), np.nan_to_num(Jy), np.nan_to_num(r)
+        JtJ = np.einsum("cni,cnj->nij", Jx, Jx) + np.einsum("cni,cnj->nij", Jy, Jy) + eye
+        Jtr = np.einsum("cni,cn->ni", Jx, r[..., 0]) + np.einsum("cni,cn->ni", Jy, r[..., 1])
         delta = np.linalg.solve(JtJ, -Jtr[..., None])[..., 0]
-        X[valid] = Xv + delta
-        if np.abs(delta).max() < 1e-7:  # mm
-            break
+        Xv = Xv + delta
+        X[idx] = Xv
+        moving = ~(np.abs(delta).max(axis=1) < step_tol_mm)
+        if not moving.all():
+            idx, w, x_obs, Xv = idx[moving], w[:, moving], x_obs[:, moving], Xv[moving]
     rms = _rms(reprojection_errors_px(P, f, obs, X), seen)
     rms[~valid] = np.nan
     X[~valid] = np.nan
