@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recon.match import MatchOptions, epipolar_distance_px, match_points
+from recon.match import MatchOptions, epipolar_distance_px, match_frames, match_points
 from recon.triangulate import ViewGeometry
 from tests.recon.synthetic import four_camera_rig, project_all
 
@@ -107,3 +107,59 @@ def test_empty_views_and_options():
         match_points(geo, [np.zeros((0, 2))] * 3)
     with pytest.raises(ValueError, match="min_views"):
         MatchOptions(min_views=1)
+
+
+def _same(a, b):
+    np.testing.assert_array_equal(a.blob_index, b.blob_index)
+    np.testing.assert_allclose(a.points, b.points, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.residual_px, b.residual_px, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.diameter_mm, b.diameter_mm, rtol=0, atol=1e-9)
+
+
+def test_match_frames_equals_match_points_per_frame(rng):
+    """The batched matcher gives every frame set exactly what the one-frame matcher gives:
+    occlusions, a ghost from crossing rays, a merged blob, an empty camera and an empty frame."""
+    rig = four_camera_rig()
+    geo = ViewGeometry.from_cameras(rig)
+    c0, c1 = rig.cameras[0].center_world, rig.cameras[1].center_world
+    G = np.array([5.0, -3.0, 10.0])
+    ghost = np.stack(
+        [
+            G + 40.0 * (G - c0) / np.linalg.norm(G - c0),
+            G + 40.0 * (G - c1) / np.linalg.norm(G - c1),
+        ]
+    )
+    frames, radii, merged = [], [], []
+    for k in range(7):
+        X = ghost if k == 2 else rng.uniform(-60, 60, (int(rng.integers(3, 9)), 3))
+        hide = {(int(rng.integers(4)), int(rng.integers(len(X)))) for _ in range(3)}
+        xy, _ = _blobs(rig, X, rng, hide)
+        if k == 4:
+            xy[3] = np.zeros((0, 2))  # a camera without blobs
+        if k == 5:
+            xy = [np.zeros((0, 2))] * 4  # an empty frame set
+        xy = [v + rng.normal(0, 1e-4, v.shape) for v in xy]  # ~0.2 px noise
+        frames.append(xy)
+        radii.append([rng.uniform(2, 6, len(v)) for v in xy])
+        merged.append([np.arange(len(v)) == 0 if k == 3 else np.zeros(len(v), bool) for v in xy])
+    batch = match_frames(geo, frames, radius_px=radii, merged=merged)
+    assert len(batch) == len(frames)
+    for k, xy in enumerate(frames):
+        _same(batch[k], match_points(geo, xy, radius_px=radii[k], merged=merged[k]))
+    assert len(batch[5]) == 0 and batch[5].blob_index.shape == (0, 4)
+    assert len(batch[2]) == 2 and np.linalg.norm(batch[2].points - G, axis=1).min() > 30
+    plain = match_frames(geo, frames)  # without radii or merged flags
+    for k, xy in enumerate(frames):
+        _same(plain[k], match_points(geo, xy))
+        assert np.isnan(plain[k].diameter_mm).all()
+    assert match_frames(geo, []) == []
+
+
+def test_match_frames_bad_input():
+    geo = ViewGeometry.from_cameras(four_camera_rig())
+    with pytest.raises(ValueError, match=r"xy\[1\]: expected 4 cameras"):
+        match_frames(geo, [[np.zeros((0, 2))] * 4, [np.zeros((0, 2))] * 3])
+    with pytest.raises(ValueError, match="merged: expected 1 frames"):
+        match_frames(geo, [[np.zeros((0, 2))] * 4], merged=[])
+    with pytest.raises(ValueError, match=r"radius_px \(camera 0\): expected 2 values"):
+        match_frames(geo, [[np.zeros((2, 2))] * 4], radius_px=[[np.zeros(1)] * 4])
