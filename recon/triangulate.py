@@ -122,11 +122,13 @@ def triangulate_dlt(cam_from_world, xy) -> np.ndarray:
     """
     P = check_shape("cam_from_world", cam_from_world, ("C", 3, 4))
     obs = check_shape("xy", xy, (P.shape[0], None, 2))
-    N = obs.shape[1]
+    return _dlt(P, obs, _observed(obs))
+
+
+def _dlt(P: np.ndarray, obs: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """:func:`triangulate_dlt` without the argument checks; ``seen`` (C, N) bool."""
+    C, N = seen.shape
     out = np.full((N, 3), np.nan)
-    if N == 0:
-        return out
-    seen = _observed(obs)
     ok = seen.sum(axis=0) >= 2
     if not ok.any():
         return out
@@ -139,16 +141,72 @@ def triangulate_dlt(cam_from_world, xy) -> np.ndarray:
     T[:3, :3] *= scale
     T[:3, 3] = c0
     Pn = P @ T  # (C, 3, 4)
-    x = np.nan_to_num(obs[:, ok])  # (C, n, 2)
-    A = x[..., :, None] * Pn[:, None, None, 2, :] - Pn[:, None, :2, :]  # (C, n, 2, 4)
-    A *= seen[:, ok, None, None] / np.maximum(np.linalg.norm(A, axis=-1, keepdims=True), 1e-300)
-    M = np.einsum("cnri,cnrj->nij", A, A)  # (n, 4, 4) = AᵀA
-    _, v = np.linalg.eigh(M)
-    Xh = v[:, :, 0]
+    # Points last: every product below is one vector operation over the points.
+    x = np.nan_to_num(obs[:, ok].transpose(0, 2, 1))  # (C, 2, n)
+    A = x[:, :, None, :] * Pn[:, None, 2, :, None] - Pn[:, :2, :, None]  # (C, 2, 4, n)
+    norm2 = (A * A).sum(axis=2)  # (C, 2, n)
+    A *= (seen[:, None, ok] / np.sqrt(np.maximum(norm2, 1e-300)))[:, :, None, :]
+    A = A.reshape(2 * C, 4, -1)
+    M = {(i, j): (A[:, i] * A[:, j]).sum(axis=0) for i in range(4) for j in range(i, 4)}
+    Xh = _smallest_eigvec4(M)
     with np.errstate(divide="ignore", invalid="ignore"):
-        Xn = Xh[:, :3] / Xh[:, 3:4]
-    out[ok] = Xn * scale + c0
+        Xn = Xh[:3] / Xh[3]
+    out[ok] = Xn.T * scale + c0
     return out
+
+
+def _smallest_eigvec4(M: dict, iterations: int = 8) -> np.ndarray:
+    """The eigenvector ``(4, n)`` of the smallest eigenvalue of symmetric 4×4 matrices.
+
+    ``M[(i, j)]`` (i ≤ j) holds entry (i, j) of each matrix, shape (n,). With the vector
+    written ``(X, 1)``, the eigen-equation is ``(M₃ − λ I) X = −m`` and ``λ = m·X + μ``
+    (``M₃`` the leading 3×3 block, ``m`` the last column, ``μ`` the corner): the eigenvalues
+    are the roots of the secular function ``s(λ) = μ + m·X(λ) − λ``, with
+    ``s'(λ) = −(1 + X·X)``. Newton's method from λ = 0 rises to the smallest root
+    (eigenvalue interlacing), quadratically: one or two steps reach rounding. The result
+    is the null vector of the batched SVD of A, to rounding.
+    """
+    m = [M[(0, 3)], M[(1, 3)], M[(2, 3)]]
+    mu = M[(3, 3)]
+    lam = np.zeros_like(mu)
+    rhs = [-v for v in m]
+    tol = 1e-13 * (M[(0, 0)] + M[(1, 1)] + M[(2, 2)] + mu)  # λ to this: X to rounding
+    for _ in range(iterations):
+        X = _solve3_sym(
+            M[(0, 0)] - lam, M[(0, 1)], M[(0, 2)], M[(1, 1)] - lam, M[(1, 2)], M[(2, 2)] - lam, rhs
+        )
+        s = m[0] * X[0] + m[1] * X[1] + m[2] * X[2] + mu - lam
+        step = s / (1.0 + X[0] * X[0] + X[1] * X[1] + X[2] * X[2])
+        lam = lam + step
+        if not (np.abs(step) > tol).any():
+            break
+    X = _solve3_sym(
+        M[(0, 0)] - lam, M[(0, 1)], M[(0, 2)], M[(1, 1)] - lam, M[(1, 2)], M[(2, 2)] - lam, rhs
+    )
+    return np.stack([X[0], X[1], X[2], np.ones_like(mu)])
+
+
+def _solve3_sym(a, b, c, d, e, g, rhs):
+    """Solve the symmetric 3×3 systems ``[[a, b, c], [b, d, e], [c, e, g]] x = rhs`` by the
+    adjugate; every argument is an array (n,), ``rhs`` three of them. Returns (3, n); a
+    singular system gives NaN."""
+    A00 = d * g - e * e
+    A01 = c * e - b * g
+    A02 = b * e - c * d
+    A11 = a * g - c * c
+    A12 = b * c - a * e
+    A22 = a * d - b * b
+    det = a * A00 + b * A01 + c * A02
+    r0, r1, r2 = rhs
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        return np.stack(
+            [
+                (A00 * r0 + A01 * r1 + A02 * r2) * inv,
+                (A01 * r0 + A11 * r1 + A12 * r2) * inv,
+                (A02 * r0 + A12 * r1 + A22 * r2) * inv,
+            ]
+        )
 
 
 def _project(P: np.ndarray, X: np.ndarray):
@@ -165,8 +223,13 @@ def reprojection_errors_px(cam_from_world, focal_px, xy, points) -> np.ndarray:
     obs = check_shape("xy", xy, (P.shape[0], "N", 2))
     X = check_shape("points", points, (obs.shape[1], 3))
     f = check_shape("focal_px", focal_px, (P.shape[0],))
+    return _errors_px(P, f, obs, X)
+
+
+def _errors_px(P, f, obs, X) -> np.ndarray:
     _, proj = _project(P, X)
-    return np.linalg.norm(proj - obs, axis=-1) * f[:, None]
+    d = proj - obs
+    return np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) * f[:, None]
 
 
 def refine_points(
@@ -199,39 +262,54 @@ def refine_points(
     """
     P = check_shape("cam_from_world", cam_from_world, ("C", 3, 4))
     obs = check_shape("xy", xy, (P.shape[0], "N", 2))
-    X = check_shape("points", points, (obs.shape[1], 3)).copy()
+    X = check_shape("points", points, (obs.shape[1], 3))
     f = check_shape("focal_px", focal_px, (P.shape[0],))
-    seen = _observed(obs)
+    return _refine(P, f, obs, _observed(obs), X, iterations, step_tol_mm)
+
+
+def _refine(P, f, obs, seen, points, iterations: int, step_tol_mm: float):
+    """:func:`refine_points` without the argument checks; ``seen`` (C, N) bool."""
+    C = P.shape[0]
+    X = points.copy()
     valid = np.isfinite(X).all(axis=1) & (seen.sum(axis=0) >= 2)
     R, t = P[:, :, :3], P[:, :, 3]
+    # Points last: (C, ..., n) arrays, so each product is one vector operation.
+    R01 = R[:, :2, :, None]  # (C, 2, 3, 1)
+    R2 = R[:, None, 2, :, None]  # (C, 1, 3, 1)
     idx = np.nonzero(valid)[0]
     w = seen[:, idx] * f[:, None]  # (C, n)
-    x_obs = np.nan_to_num(obs[:, idx])  # (C, n, 2)
-    Xv = X[idx]
-    eye = 1e-12 * np.eye(3)
+    x_obs = np.nan_to_num(obs[:, idx].transpose(0, 2, 1))  # (C, 2, n)
+    Xv = X[idx].T  # (3, n)
     for _ in range(iterations):
         if idx.size == 0:
             break
-        Xc = np.einsum("cij,nj->cni", R, Xv) + t[:, None, :]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv_z = 1.0 / Xc[..., 2]
-            proj = Xc[..., :2] * inv_z[..., None]
-            s = w * inv_z  # (C, n)
-            r = (proj - x_obs) * w[..., None]  # (C, n, 2)
-            # d(proj)/dX = (R[0|1] - proj * R[2]) / z, weighted into px.
-            Jx = (R[:, None, 0, :] - proj[..., 0:1] * R[:, None, 2, :]) * s[..., None]
-            Jy = (R[:, None, 1, :] - proj[..., 1:2] * R[:, None, 2, :]) * s[..., None]
-        if not (np.isfinite(Jx).all() and np.isfinite(Jy).all() and np.isfinite(r).all()):
-            Jx, Jy, r = np.nan_to_num(Jx), np.nan_to_num(Jy), np.nan_to_num(r)
-        JtJ = np.einsum("cni,cnj->nij", Jx, Jx) + np.einsum("cni,cnj->nij", Jy, Jy) + eye
-        Jtr = np.einsum("cni,cn->ni", Jx, r[..., 0]) + np.einsum("cni,cn->ni", Jy, r[..., 1])
-        delta = np.linalg.solve(JtJ, -Jtr[..., None])[..., 0]
+        Xc = R @ Xv + t[:, :, None]  # (C, 3, n)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            inv_z = 1.0 / Xc[:, 2]
+            proj = Xc[:, :2] * inv_z[:, None]  # (C, 2, n)
+            r = ((proj - x_obs) * w[:, None]).reshape(2 * C, -1)
+            # d(proj)/dX = (R[0|1] - proj R[2]) / z, weighted into px.
+            J = ((R01 - proj[:, :, None] * R2) * (w * inv_z)[:, None, None]).reshape(2 * C, 3, -1)
+        if not (np.isfinite(J).all() and np.isfinite(r).all()):
+            J, r = np.nan_to_num(J), np.nan_to_num(r)
+        j0, j1, j2 = J[:, 0], J[:, 1], J[:, 2]
+        eps = 1e-12
+        delta = _solve3_sym(
+            (j0 * j0).sum(0) + eps,
+            (j0 * j1).sum(0),
+            (j0 * j2).sum(0),
+            (j1 * j1).sum(0) + eps,
+            (j1 * j2).sum(0),
+            (j2 * j2).sum(0) + eps,
+            [-(j0 * r).sum(0), -(j1 * r).sum(0), -(j2 * r).sum(0)],
+        )
+        delta[~np.isfinite(delta)] = 0.0  # a degenerate point does not move
         Xv = Xv + delta
-        X[idx] = Xv
-        moving = ~(np.abs(delta).max(axis=1) < step_tol_mm)
+        X[idx] = Xv.T
+        moving = ~(np.abs(delta).max(axis=0) < step_tol_mm)
         if not moving.all():
-            idx, w, x_obs, Xv = idx[moving], w[:, moving], x_obs[:, moving], Xv[moving]
-    rms = _rms(reprojection_errors_px(P, f, obs, X), seen)
+            idx, w, x_obs, Xv = idx[moving], w[:, moving], x_obs[:, :, moving], Xv[:, moving]
+    rms = _rms(_errors_px(P, f, obs, X), seen)
     rms[~valid] = np.nan
     X[~valid] = np.nan
     return X, rms
@@ -247,12 +325,13 @@ def triangulate(geometry: ViewGeometry, xy, *, refine: bool = True) -> Triangula
         Normalised (undistorted) observations, NaN where not seen.
     """
     obs = check_shape("xy", xy, (len(geometry), None, 2))
-    X = triangulate_dlt(geometry.cam_from_world, obs)
-    n_views = _observed(obs).sum(axis=0)
+    P, f = geometry.cam_from_world, geometry.focal_px
+    seen = _observed(obs)
+    X = _dlt(P, obs, seen)
+    n_views = seen.sum(axis=0)
     if refine:
-        X, res = refine_points(geometry.cam_from_world, geometry.focal_px, obs, X)
+        X, res = _refine(P, f, obs, seen, X, 10, 1e-6)
     else:
-        err = reprojection_errors_px(geometry.cam_from_world, geometry.focal_px, obs, X)
-        res = _rms(err, _observed(obs))
+        res = _rms(_errors_px(P, f, obs, X), seen)
         res[~np.isfinite(X).all(axis=1)] = np.nan
     return Triangulation(X, res, n_views)
