@@ -19,6 +19,7 @@ Shapes: ``(N, 2)`` centroids ``(x, y)`` px, ``(N,)`` per-blob values.
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -207,8 +208,8 @@ def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1) -> float:
 
     The background level ``bg`` and noise ``σ`` come from the median and MAD of a sparse
     sample; the level is the largest of Otsu's level (on every 8th pixel of every 8th row),
-    ``bg + 6σ`` and ``bg + min_contrast·(max − bg)``, so that an image of pure noise yields
-    no blobs.
+    ``bg + 6σ`` and ``bg + min_contrast·(max − bg)`` (the maximum over every second row, as
+    the coarse pass sees it), so that an image of pure noise yields no blobs.
 
     Parameters
     ----------
@@ -217,41 +218,93 @@ def auto_threshold(grey: np.ndarray, min_contrast: float = 0.1) -> float:
     """
     import cv2
 
-    step = max(1, int(np.sqrt(grey.size / 2048)))
+    _, top, _, _ = cv2.minMaxLoc(grey[::2] if grey.shape[0] >= 64 else grey)
+    return _auto_level(grey, min_contrast, float(top))
+
+
+def _auto_level(grey: np.ndarray, min_contrast: float, top: float) -> float:
+    """:func:`auto_threshold` given the image's maximum ``top`` (over every second row)."""
+    # An even step: the sampled rows are among those the coarse pass reads (still cached).
+    step = max(2, 2 * int(np.sqrt(grey.size / 2048) / 2 + 0.5))
     sample = grey[::step, ::step].astype(np.float32).ravel()
     half = sample.size // 2
     bg = float(np.partition(sample, half)[half])
     dev = np.abs(sample - bg)
     sigma = 1.4826 * float(np.partition(dev, half)[half])
-    _, top, _, _ = cv2.minMaxLoc(grey[::2] if grey.shape[0] >= 64 else grey)  # as the coarse pass
     sub = np.ascontiguousarray(grey[::8, ::8]) if grey.size > 65536 else grey
-    return max(_otsu(sub), bg + 6.0 * sigma, bg + min_contrast * (float(top) - bg))
+    return max(_otsu(sub), bg + 6.0 * sigma, bg + min_contrast * (top - bg))
 
 
-def _coarse_regions(grey: np.ndarray, level: float, f: int, margin: int) -> np.ndarray:
+def _pooled_rows(grey: np.ndarray, f: int) -> np.ndarray | None:
+    """``max(row 4i, row 4i + 2)`` for every 4-row band, (H/4, W), when the fast coarse pass
+    applies (``f == 4``, ``H`` and ``W`` multiples of 4, ``H ≥ 64``); otherwise None."""
+    import cv2
+
+    h, w = grey.shape
+    if f != 4 or h < 64 or h % 4 or w % 4:
+        return None
+    return cv2.max(grey[0::4], grey[2::4])
+
+
+def _coarse_cells(grey: np.ndarray, level: float, f: int, pooled: np.ndarray | None):
+    """Cells of ``f × f`` px holding a pixel above ``level`` on an even row.
+
+    Returns ``(cy, cx)`` int64 arrays of cell rows and columns in row-major order. With
+    ``pooled`` (see :func:`_pooled_rows`) the row-pair maxima are thresholded and each run of
+    4 mask bytes read as one 32-bit word, so a cell is a nonzero word: no per-pixel lists.
+    """
+    import cv2
+
+    lvl = float(np.floor(level)) if np.issubdtype(grey.dtype, np.integer) else float(level)
+    if pooled is not None:
+        if pooled.dtype == np.uint8:
+            _, mask = cv2.threshold(pooled, lvl, 255, cv2.THRESH_BINARY)
+        else:
+            mask = cv2.compare(pooled, lvl, cv2.CMP_GT)
+        cells = (np.ascontiguousarray(mask).view(np.uint32) != 0).view(np.uint8)
+        pts = cv2.findNonZero(cells)
+        if pts is None:
+            return None
+        pts = pts.reshape(-1, 2).astype(np.int64)
+        return pts[:, 1], pts[:, 0], cells
+    h, w = grey.shape
+    # Every second row is enough to find a blob at least 2 rows tall (the exact pass then
+    # works on all rows of its region); it halves the cost of this full-image pass.
+    row_step = 2 if h >= 64 else 1
+    pts = cv2.findNonZero(cv2.compare(grey[::row_step], lvl, cv2.CMP_GT))
+    if pts is None:
+        return None
+    pts = pts.reshape(-1, 2).astype(np.int64)
+    pts[:, 1] *= row_step
+    wc = (w + f - 1) // f
+    cell = np.unique((pts[:, 1] // f) * wc + pts[:, 0] // f)
+    return cell // wc, cell % wc, None
+
+
+def _coarse_regions(
+    grey: np.ndarray, level: float, f: int, margin: int, pooled: np.ndarray | None = None
+) -> np.ndarray:
     """Boxes ``(x0, y0, x1, y1)`` (full-res, exclusive ends) around bright regions.
 
-    The pixels above ``level`` on every second row are listed (``cv2.findNonZero``), binned
-    into ``f × f`` cells,
-    and the cells grouped by 8-connectivity; each group's cells, grown by ``margin`` px, give
-    one box. This equals labelling a max-pooled image, without building one.
+    The ``f × f`` cells holding a pixel above ``level`` (on every second row) are grouped by
+    8-connectivity; each group's cells, grown by ``margin`` px, give one box. This equals
+    labelling a max-pooled image.
     """
     import cv2
 
     h, w = grey.shape
-    lvl = np.floor(level) if np.issubdtype(grey.dtype, np.integer) else level
-    # Every second row is enough to find a blob at least 2 rows tall (the exact pass then
-    # works on all rows of its region); it halves the cost of this full-image pass.
-    row_step = 2 if h >= 64 else 1
-    pts = cv2.findNonZero(cv2.compare(grey[::row_step], float(lvl), cv2.CMP_GT))
-    if pts is None:
+    found = _coarse_cells(grey, level, f, pooled)
+    if found is None:
         return np.zeros((0, 4), np.int64)
-    pts = pts.reshape(-1, 2).astype(np.int64)
-    pts[:, 1] *= row_step
+    cy, cx, cells = found
     wc, hc = (w + f - 1) // f, (h + f - 1) // f
-    cell = np.unique((pts[:, 1] // f).astype(np.int64) * wc + pts[:, 0] // f)
-    cy, cx = cell // wc, cell % wc
-    if len(cell) <= 1500:
+    cell = cy * wc + cx
+    if cells is not None:
+        # The cell image exists already: one labelling call.
+        _, img_lab = cv2.connectedComponents(cells, connectivity=8, ltype=cv2.CV_32S)
+        lab = img_lab[cy, cx] - 1
+        n = int(lab.max()) + 1
+    elif len(cell) <= 1500:
         # Group cells by 8-connectivity: propagate the smallest index over neighbour pairs.
         # Neighbour pairs by looking up the 8 neighbouring cell ids in the sorted cell list.
         ddx = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
@@ -278,21 +331,17 @@ def _coarse_regions(grey: np.ndarray, level: float, f: int, margin: int) -> np.n
         _, img_lab = cv2.connectedComponents(coarse, connectivity=8, ltype=cv2.CV_32S)
         lab = img_lab[cy, cx] - 1
         n = int(lab.max()) + 1
-    order = np.argsort(lab, kind="stable")
-    starts = np.searchsorted(lab[order], np.arange(n))
-    gx0 = np.minimum.reduceat(cx[order], starts)
-    gy0 = np.minimum.reduceat(cy[order], starts)
-    gx1 = np.maximum.reduceat(cx[order], starts)
-    gy1 = np.maximum.reduceat(cy[order], starts)
-    return np.stack(
-        [
-            np.clip(gx0 * f - margin, 0, w),
-            np.clip(gy0 * f - margin, 0, h),
-            np.clip((gx1 + 1) * f + margin, 0, w),
-            np.clip((gy1 + 1) * f + margin, 0, h),
-        ],
-        axis=1,
-    )
+    # Each group's cell range (ufunc.at on matching integer dtypes is a fast loop).
+    cx, cy, lab = cx.astype(np.int64), cy.astype(np.int64), lab.astype(np.intp)
+    g0 = np.full((2, n), np.iinfo(np.int64).max)
+    g1 = np.full((2, n), -1)
+    np.minimum.at(g0[0], lab, cx)
+    np.minimum.at(g0[1], lab, cy)
+    np.maximum.at(g1[0], lab, cx)
+    np.maximum.at(g1[1], lab, cy)
+    lo = np.maximum(g0 * f - margin, 0)
+    hi = np.minimum((g1 + 1) * f + margin, np.array([[w], [h]]))
+    return np.concatenate([lo, hi]).T.copy()
 
 
 def _edge_points(patch: np.ndarray, level: float, support: np.ndarray) -> np.ndarray:
@@ -474,129 +523,128 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                 merged.append(is_merged)
 
 
-def _measure_boxes_fast(grey, boxes, level: float, opt: DetectOptions, acc) -> np.ndarray:
-    """Weighted centroids of all boxes at once; returns a bool mask of boxes to redo exactly.
+def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: DetectOptions):
+    """Weighted centroids of all boxes at once, with no Python loop over boxes or blobs.
 
-    The boxes are pasted side by side into one strip (1 px apart), labelled in one call,
-    and each component's weights (its pixels plus a 2 px rim, minus other components) are
-    summed with ``np.bincount``. Boxes holding a blob that looks merged are left to
-    :func:`_measure_boxes`, which can split it.
+    The boxes are gathered side by side into one strip (one fancy-index gather, ≥ 2 empty
+    columns apart), labelled in one ``cv2.connectedComponents`` call, and each component's
+    weights (its pixels plus a 2 px rim, minus other components; background-subtracted) are
+    summed into raw moments with ``np.bincount``. Boxes holding a blob that looks merged are
+    left to :func:`_measure_boxes`, which can split it.
+
+    Returns
+    -------
+    columns : tuple of arrays
+        ``(centroids (N, 2), radius (N,), peak (N,), area (N,), circularity (N,), merged (N,))``.
+    redo : (B,) bool
+        Boxes to measure again with :func:`_measure_boxes`.
     """
     import cv2
 
     h_img, w_img = grey.shape
     B = len(boxes)
-    widths = boxes[:, 2] - boxes[:, 0]
-    heights = boxes[:, 3] - boxes[:, 1]
+    x0, y0, x1, y1 = boxes.T
+    widths, heights = x1 - x0, y1 - y0
     H = int(heights.max())
-    Sw = int(widths.max()) + 1  # tile width, with at least one empty separator column
-    cols = np.arange(Sw)
-    rows = np.arange(H)
-    xs = np.minimum(boxes[:, 0, None] + cols, w_img - 1)
-    ys = np.minimum(boxes[:, 1, None] + rows, h_img - 1)
-    flat = grey.reshape(-1)
-    tiles = flat.take(ys[:, :, None] * w_img + xs[:, None, :]).astype(np.float64)  # (B, H, Sw)
-    in_x = cols[None, :] < widths[:, None]
-    in_y = rows[None, :] < heights[:, None]
-    inside_t = in_y[:, :, None] & in_x[:, None, :]
-    # Background: median of each box's outer frame (top row, bottom row, left and right
-    # columns), gathered into a padded (B, F) array.
-    F = 2 * (int(widths.max()) + H)
-    k = np.arange(F)[None, :]
-    w_, h_ = widths[:, None], heights[:, None]
-    r = np.where(
-        k < w_,
-        0,
-        np.where(
-            k < 2 * w_, h_ - 1, np.where(k < 2 * w_ + h_ - 2, k - 2 * w_ + 1, k - 2 * w_ - h_ + 3)
-        ),
-    )
-    c = np.where(k < w_, k, np.where(k < 2 * w_, k - w_, np.where(k < 2 * w_ + h_ - 2, 0, w_ - 1)))
+    Sw = int(widths.max()) + 2  # tile width: ≥ 2 empty columns, wider than the 2 px rim
+    cols, rows, bi = np.arange(Sw), np.arange(H), np.arange(B)
+    xs = np.minimum(x0[:, None] + cols, w_img - 1)  # (B, Sw)
+    ys = np.minimum(y0[:, None] + rows, h_img - 1)  # (B, H)
+    strip3 = grey.reshape(-1).take(ys.T[:, :, None] * w_img + xs[None])  # (H, B, Sw)
+    strip = strip3.reshape(H, B * Sw)
+    in_x = cols < widths[:, None]  # (B, Sw)
+    inside = ((rows[:, None] < heights)[:, :, None] & in_x).reshape(H, B * Sw)
+    # Background: median (upper, for an even count) of each box's outer frame: top row,
+    # bottom row, and the left and right columns between them.
+    inner = strip3[1 : H - 1]
+    frame = np.concatenate(
+        [strip3[0], strip3[heights - 1, bi], inner[:, :, 0].T, inner[:, bi, widths - 1].T], axis=1
+    ).astype(np.float64)
+    in_r = rows[: max(H - 2, 0)] < (heights - 2)[:, None]
+    frame[~np.concatenate([in_x, in_x, in_r, in_r], axis=1)] = np.inf
+    frame.sort(axis=1)
     n_frame = 2 * widths + 2 * np.maximum(heights - 2, 0)
-    valid = k < n_frame[:, None]
-    r = np.clip(r, 0, H - 1)
-    c = np.clip(c, 0, Sw - 1)
-    vals = np.where(valid, tiles[np.arange(B)[:, None], r, c], np.inf)
-    vals.sort(axis=1)
-    bgs = np.minimum(vals[np.arange(B), n_frame // 2], level)
-    strip = np.ascontiguousarray(tiles.transpose(1, 0, 2).reshape(H, B * Sw))
-    inside = inside_t.transpose(1, 0, 2).reshape(H, B * Sw)
-    offs = np.arange(B + 1) * Sw
+    bgs = np.minimum(frame[bi, n_frame // 2], level)
     mask = ((strip > level) & inside).view(np.uint8)
-    # Labels only (OpenCV's statistics cost ~10x the labelling): bounding boxes and areas
-    # from the labelled pixels.
-    n, lab = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
-    redo = np.zeros(len(boxes), dtype=bool)
-    if n <= 1:
-        return redo
-    on = lab > 0
-    oy, ox = np.nonzero(on)
-    ol = lab[oy, ox] - 1
-    area = np.bincount(ol, minlength=n - 1).astype(np.int64)
-    big = np.iinfo(np.int64).max
-    bx = np.full(n - 1, big)
-    by = np.full(n - 1, big)
-    ex = np.full(n - 1, -1)
-    ey = np.full(n - 1, -1)
-    np.minimum.at(bx, ol, ox)
-    np.minimum.at(by, ol, oy)
-    np.maximum.at(ex, ol, ox)
-    np.maximum.at(ey, ol, oy)
-    bw, bh = ex - bx + 1, ey - by + 1
-    # Which box each component lies in, and whether it touches an inner box edge.
-    box_of = bx // Sw
-    lx = bx - offs[box_of]
-    x0, y0, x1, y1 = (boxes[box_of, k] for k in range(4))
-    edge = ((lx == 0) & (x0 > 0)) | ((by == 0) & (y0 > 0))
-    edge |= ((lx + bw == widths[box_of]) & (x1 < w_img)) | (
-        (by + bh == heights[box_of]) & (y1 < h_img)
+    # 16-bit labels when they cannot overflow (8-connected: ≤ ⌈H/2⌉·⌈W/2⌉ components), so
+    # that cv2.dilate can grow them directly.
+    small = (H + 1) * (B * Sw + 1) // 4 < 65535
+    n, lab = cv2.connectedComponents(
+        mask, connectivity=8, ltype=cv2.CV_16U if small else cv2.CV_32S
     )
-    keep = ~edge & (area >= opt.min_area_px) & (area <= opt.max_area_px)
+    redo = np.zeros(B, dtype=bool)
+    if n <= 1:
+        return None, redo
+    pts = cv2.findNonZero(mask).reshape(-1, 2).astype(np.intp)
+    ox, oy = pts[:, 0], pts[:, 1]
+    flat_on = oy * (B * Sw) + ox
+    ol = lab.reshape(-1).take(flat_on).astype(np.intp)
+    area = np.bincount(ol, minlength=n)
+    # Peak per component: ufunc.at is fast when the array and the values share a dtype.
+    peak_v = np.zeros(n, strip.dtype)
+    peak_v[:] = strip.min()
+    np.maximum.at(peak_v, ol, strip.reshape(-1).take(flat_on))
+    peak = peak_v.astype(np.float64)
+    box_of = np.zeros(n, np.intp)
+    box_of[ol] = ox // Sw
+    # A component touching an inner box edge (not the image border) belongs to a
+    # neighbouring box: it is measured there.
+    col_edge = (
+        ((cols == 0) & (x0 > 0)[:, None]) | ((cols == widths[:, None] - 1) & (x1 < w_img)[:, None])
+    ).reshape(-1)
+    row_edge = ((rows[:, None] == 0) & (y0 > 0)) | ((rows[:, None] == heights - 1) & (y1 < h_img))
+    touches = np.bincount(ol, col_edge[ox] | row_edge[oy, box_of[ol]], minlength=n) > 0
     # Support: each pixel within 2 px (Chebyshev) of a component belongs to it (ties: the
     # higher label), pixels above threshold to their own component.
-    grown = cv2.dilate(lab.astype(np.float32), np.ones((5, 5), np.uint8)).astype(np.int32)
-    owner = np.where(lab > 0, lab, grown)
-    owner[~inside] = 0
-    sel = owner > 0
-    o = owner[sel]
-    yy, xx = np.nonzero(sel)
-    w = np.maximum(strip[sel] - bgs[xx // Sw], 0.0)
-    xx = xx.astype(np.float64)
-    yy = yy.astype(np.float64)
-    m = n
-    s0 = np.bincount(o, w, m)
-    sx = np.bincount(o, w * xx, m)
-    sy = np.bincount(o, w * yy, m)
+    if small:
+        grown = cv2.dilate(lab, np.ones((5, 5), np.uint8))
+    else:
+        grown = cv2.dilate(lab.astype(np.float32), np.ones((5, 5), np.uint8)).astype(np.int32)
+    owner = np.where(mask.view(bool), lab, grown)
+    sel = cv2.findNonZero(((owner > 0) & inside).view(np.uint8)).reshape(-1, 2).astype(np.intp)
+    xx, yy = sel[:, 0], sel[:, 1]
+    flat_sel = yy * (B * Sw) + xx
+    o = owner.reshape(-1).take(flat_sel).astype(np.intp)
+    xl = (xx % Sw).astype(np.float64)
+    yl = yy.astype(np.float64)
+    w = np.maximum(strip.reshape(-1).take(flat_sel) - bgs[box_of[o]], 0.0)
+    wx, wy = w * xl, w * yl
+    s0 = np.bincount(o, w, n)
     with np.errstate(invalid="ignore", divide="ignore"):
-        cx, cy = sx / s0, sy / s0
-        dx, dy = xx - cx[o], yy - cy[o]
-        cxx = np.bincount(o, w * dx * dx, m) / s0
-        cyy = np.bincount(o, w * dy * dy, m) / s0
-        cxy = np.bincount(o, w * dx * dy, m) / s0
+        cx = np.bincount(o, wx, n) / s0
+        cy = np.bincount(o, wy, n) / s0
+        cxx = np.bincount(o, wx * xl, n) / s0 - cx * cx
+        cyy = np.bincount(o, wy * yl, n) / s0 - cy * cy
+        cxy = np.bincount(o, wx * yl, n) / s0 - cx * cy
     tr, det = cxx + cyy, cxx * cyy - cxy * cxy
     disc = np.sqrt(np.maximum(tr * tr / 4.0 - det, 0.0))
     lmax, lmin = tr / 2.0 + disc, np.maximum(tr / 2.0 - disc, 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(lmax > 0, np.sqrt(lmin / lmax), 1.0)
-    peak = np.zeros(m)
-    np.maximum.at(peak, ol + 1, strip[oy, ox])
-    comp = np.arange(1, n)
-    ok = keep & (s0[comp] > 0) & (ratio[comp] >= opt.reject_below)
-    is_merged = ratio[comp] < opt.min_circularity
+    ok = ~touches & (area >= opt.min_area_px) & (area <= opt.max_area_px)
+    ok &= (s0 > 0) & (ratio >= opt.reject_below)
+    ok[0] = False
+    is_merged = ratio < opt.min_circularity
     if opt.split_merged:
-        redo[np.unique(box_of[ok & is_merged])] = True
+        redo[box_of[ok & is_merged]] = True
         ok &= ~redo[box_of]
-    cents, radii, peaks, areas, circs, merged = acc
-    k = comp[ok]
-    b = box_of[ok]
+    k = np.flatnonzero(ok)
+    b = box_of[k]
     height = np.maximum(peak[k] - bgs[b], 1e-12)
-    cents.extend(zip(cx[k] - offs[b] + boxes[b, 0], cy[k] + boxes[b, 1], strict=True))
-    radii.extend(np.sqrt(s0[k] / height / np.pi).tolist())
-    peaks.extend(peak[k].tolist())
-    areas.extend(area[ok].astype(np.float64).tolist())
-    circs.extend(ratio[k].tolist())
-    merged.extend(is_merged[ok].tolist())
-    return redo
+    columns = (
+        np.stack([cx[k] + x0[b], cy[k] + y0[b]], axis=1),
+        np.sqrt(s0[k] / height / np.pi),
+        peak[k],
+        area[k].astype(np.float64),
+        ratio[k],
+        is_merged[k],
+    )
+    return columns, redo
+
+
+@functools.cache
+def _default_options() -> DetectOptions:
+    return DetectOptions()
 
 
 def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blobs:
@@ -619,32 +667,54 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
         For an array that is not an image.
     """
 
-    opt = options or DetectOptions()
+    import cv2
+
+    opt = options or _default_options()
     grey = _to_grey(image)
     if grey.size == 0:
         raise ValueError(f"image: empty array of shape {np.shape(image)}")
+    pooled = _pooled_rows(grey, opt.coarse_factor)
     if opt.threshold is not None:
         level = float(opt.threshold)
+    elif pooled is not None:
+        _, top, _, _ = cv2.minMaxLoc(pooled)
+        level = _auto_level(grey, opt.min_contrast, float(top))
     else:
         level = auto_threshold(grey, opt.min_contrast)
-    boxes = _coarse_regions(grey, level, opt.coarse_factor, opt.margin_px)
+    boxes = _coarse_regions(grey, level, opt.coarse_factor, opt.margin_px, pooled)
     acc = ([], [], [], [], [], [])
+    fast = None
     if opt.fit is CentroidFit.WEIGHTED and len(boxes):
-        redo = _measure_boxes_fast(grey, boxes, level, opt, acc)
-        _measure_boxes(grey, boxes[redo], level, opt, acc)
+        fast, redo = _measure_boxes_fast(grey, boxes, level, opt)
+        if redo.any():
+            _measure_boxes(grey, boxes[redo], level, opt, acc)
     else:
         _measure_boxes(grey, boxes, level, opt, acc)
-    cents, radii, peaks, areas, circs, merged = acc
-    if not cents:
+    columns = [] if fast is None else [fast]
+    if acc[0]:
+        cents, radii, peaks, areas, circs, merged = acc
+        columns.append(
+            (
+                np.asarray(cents, dtype=np.float64).reshape(-1, 2),
+                np.asarray(radii, dtype=np.float64),
+                np.asarray(peaks, dtype=np.float64),
+                np.asarray(areas, dtype=np.float64),
+                np.asarray(circs, dtype=np.float64),
+                np.asarray(merged, dtype=bool),
+            )
+        )
+    if len(columns) > 1:
+        columns = [tuple(np.concatenate(parts) for parts in zip(*columns, strict=True))]
+    if not columns or len(columns[0][0]) == 0:
         return Blobs.empty(level)
-    c = np.asarray(cents, dtype=np.float64)
+    c, radius, peak, area, circ, merged = columns[0]
     order = np.lexsort((c[:, 0], c[:, 1]))
     return Blobs(
         centroids=c[order],
-        radius_px=np.asarray(radii)[order],
-        peak=np.asarray(peaks)[order],
-        area_px=np.asarray(areas, dtype=np.float64)[order],
-        circularity=np.asarray(circs)[order],
-        merged=np.asarray(merged, dtype=bool)[order],
+        radius_px=radius[order],
+        peak=peak[order],
+        area_px=area[order],
+        circularity=circ[order],
+        merged=merged[order],
         threshold=level,
     )
