@@ -300,9 +300,12 @@ def _coarse_regions(
     wc, hc = (w + f - 1) // f, (h + f - 1) // f
     cell = cy * wc + cx
     if cells is not None:
-        # The cell image exists already: one labelling call.
-        _, img_lab = cv2.connectedComponents(cells, connectivity=8, ltype=cv2.CV_32S)
-        lab = img_lab[cy, cx] - 1
+        # The cell image exists already: one labelling call, on the rows and columns that
+        # hold cells (markers usually fill a small part of the frame).
+        r0, c0 = int(cy[0]), int(cx.min())
+        roi = np.ascontiguousarray(cells[r0 : int(cy[-1]) + 1, c0 : int(cx.max()) + 1])
+        _, img_lab = cv2.connectedComponents(roi, connectivity=8, ltype=cv2.CV_32S)
+        lab = img_lab[cy - r0, cx - c0] - 1
         n = int(lab.max()) + 1
     elif len(cell) <= 1500:
         # Group cells by 8-connectivity: propagate the smallest index over neighbour pairs.
@@ -575,25 +578,29 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     redo = np.zeros(B, dtype=bool)
     if n <= 1:
         return None, redo
-    pts = cv2.findNonZero(mask).reshape(-1, 2).astype(np.intp)
+    pts = cv2.findNonZero(mask).reshape(-1, 2)
     ox, oy = pts[:, 0], pts[:, 1]
     flat_on = oy * (B * Sw) + ox
     ol = lab.reshape(-1).take(flat_on).astype(np.intp)
     area = np.bincount(ol, minlength=n)
     # Peak per component: ufunc.at is fast when the array and the values share a dtype.
     peak_v = np.zeros(n, strip.dtype)
-    peak_v[:] = strip.min()
+    if not np.issubdtype(strip.dtype, np.unsignedinteger):
+        peak_v[:] = strip.min()
     np.maximum.at(peak_v, ol, strip.reshape(-1).take(flat_on))
     peak = peak_v.astype(np.float64)
     box_of = np.zeros(n, np.intp)
     box_of[ol] = ox // Sw
     # A component touching an inner box edge (not the image border) belongs to a
     # neighbouring box: it is measured there.
-    col_edge = (
-        ((cols == 0) & (x0 > 0)[:, None]) | ((cols == widths[:, None] - 1) & (x1 < w_img)[:, None])
-    ).reshape(-1)
-    row_edge = ((rows[:, None] == 0) & (y0 > 0)) | ((rows[:, None] == heights - 1) & (y1 < h_img))
-    touches = np.bincount(ol, col_edge[ox] | row_edge[oy, box_of[ol]], minlength=n) > 0
+    # The labels on those edges: rows 0 and h - 1, columns 0 and w - 1 of each tile (label 0
+    # outside the boxes).
+    lab3 = lab.reshape(H, B, Sw)
+    touches = np.zeros(n, bool)
+    touches[lab3[0, y0 > 0]] = True
+    touches[lab3[heights - 1, bi][y1 < h_img]] = True
+    touches[lab3[:, x0 > 0, 0]] = True
+    touches[lab3[:, bi, widths - 1][:, x1 < w_img]] = True
     # Support: each pixel within 2 px (Chebyshev) of a component belongs to it (ties: the
     # higher label), pixels above threshold to their own component.
     if small:
@@ -601,21 +608,23 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     else:
         grown = cv2.dilate(lab.astype(np.float32), np.ones((5, 5), np.uint8)).astype(np.int32)
     owner = np.where(mask.view(bool), lab, grown)
-    sel = cv2.findNonZero(((owner > 0) & inside).view(np.uint8)).reshape(-1, 2).astype(np.intp)
+    sel = cv2.findNonZero(((owner > 0) & inside).view(np.uint8)).reshape(-1, 2)
     xx, yy = sel[:, 0], sel[:, 1]
     flat_sel = yy * (B * Sw) + xx
     o = owner.reshape(-1).take(flat_sel).astype(np.intp)
     xl = (xx % Sw).astype(np.float64)
     yl = yy.astype(np.float64)
     w = np.maximum(strip.reshape(-1).take(flat_sel) - bgs[box_of[o]], 0.0)
+    # Raw moments of all components in one bincount: (6, K) weights, component + n·moment.
     wx, wy = w * xl, w * yl
-    s0 = np.bincount(o, w, n)
+    weights = np.stack([w, wx, wy, wx * xl, wy * yl, wx * yl])
+    m = np.bincount((o + n * np.arange(6)[:, None]).ravel(), weights.ravel(), 6 * n)
+    m = m.reshape(6, n)
+    s0 = m[0]
     with np.errstate(invalid="ignore", divide="ignore"):
-        cx = np.bincount(o, wx, n) / s0
-        cy = np.bincount(o, wy, n) / s0
-        cxx = np.bincount(o, wx * xl, n) / s0 - cx * cx
-        cyy = np.bincount(o, wy * yl, n) / s0 - cy * cy
-        cxy = np.bincount(o, wx * yl, n) / s0 - cx * cy
+        mean = m[1:] / s0
+    cx, cy = mean[0], mean[1]
+    cxx, cyy, cxy = mean[2] - cx * cx, mean[3] - cy * cy, mean[4] - cx * cy
     tr, det = cxx + cyy, cxx * cyy - cxy * cxy
     disc = np.sqrt(np.maximum(tr * tr / 4.0 - det, 0.0))
     lmax, lmin = tr / 2.0 + disc, np.maximum(tr / 2.0 - disc, 0.0)
