@@ -96,3 +96,76 @@ def test_empty_and_bad_input():
         detect_blobs(np.zeros((2, 3, 4, 5)))
     with pytest.raises(ValueError, match="min_area_px"):
         DetectOptions(min_area_px=0)
+
+
+def _scene(rng, size_wh, n, radii=(1.5, 7.0), **kw):
+    """Discs ≥ 20 px apart (their 2 px rims never meet), some cut by the image border."""
+    w, h = size_wh
+    pts: list[np.ndarray] = []
+    while len(pts) < n:
+        p = rng.uniform([-3, -3], [w + 3, h + 3])
+        if all(np.hypot(*(p - q)) >= 20 for q in pts):
+            pts.append(p)
+    return disc_image(size_wh, np.array(pts), rng.uniform(*radii, n), rng=rng, **kw)
+
+
+@pytest.mark.parametrize(
+    "dtype,value", [(np.uint8, 230.0), (np.uint16, 60000.0), (np.float32, 1.0)]
+)
+def test_strip_pass_equals_per_box_measurement(rng, dtype, value):
+    """The all-boxes-at-once pass gives what the per-box exact pass gives (border blobs too)."""
+    from recon.detect import _coarse_regions, _measure_boxes, _measure_boxes_fast
+
+    opt = DetectOptions(split_merged=False)
+    for size in [(320, 256), (203, 161)]:
+        img = _scene(
+            rng,
+            size,
+            40,
+            value=value,
+            background=0.05 * value,
+            dtype=dtype,
+            noise_sigma=0.01 * value,
+        )
+        level = auto_threshold(img)
+        boxes = _coarse_regions(img, level, opt.coarse_factor, opt.margin_px)
+        acc = ([], [], [], [], [], [])
+        _measure_boxes(img, boxes, level, opt, acc)
+        fast, redo = _measure_boxes_fast(img, boxes, level, opt)
+        assert not redo.any() and len(fast[0]) == len(acc[0]) > 10
+        key = np.lexsort((fast[0][:, 0], fast[0][:, 1]))
+        ref = np.asarray(acc[0])
+        ref_key = np.lexsort((ref[:, 0], ref[:, 1]))
+        np.testing.assert_allclose(fast[0][key], ref[ref_key], atol=1e-9)
+        for got, want in zip(fast[1:], acc[1:], strict=True):
+            np.testing.assert_allclose(got[key], np.asarray(want, float)[ref_key], atol=1e-9)
+
+
+def test_word_coarse_pass_equals_general_pass(rng):
+    """The 32-bit-word coarse pass (W, H multiples of 4) finds the general pass's boxes."""
+    from recon.detect import _coarse_regions, _pooled_rows
+
+    for size in [(320, 256), (640, 480)]:
+        img = _scene(rng, size, 30, background=15, noise_sigma=2.0)
+        pooled = _pooled_rows(img, 4)
+        assert pooled is not None and pooled.shape == (size[1] // 4, size[0])
+        level = auto_threshold(img)
+        words = _coarse_regions(img, level, 4, 3, pooled)
+        general = _coarse_regions(img, level, 4, 3)
+        assert len(words) >= 10
+        sort = lambda b: b[np.lexsort(b.T[::-1])]  # noqa: E731
+        np.testing.assert_array_equal(sort(words), sort(general))
+    assert _pooled_rows(np.zeros((256, 321), np.uint8), 4) is None
+    assert _pooled_rows(np.zeros((256, 320), np.uint8), 3) is None
+
+
+def test_many_blobs_split_and_flagged_in_one_image():
+    """Merged pairs among single discs: only the pairs are flagged, the singles stay exact."""
+    singles = np.array([[20.3, 20.6], [60.7, 22.2], [100.1, 60.4]])
+    pair = np.array([[40.0, 80.0], [47.5, 81.0]])
+    img = disc_image((128, 128), np.vstack([singles, pair]), 4.5)
+    b = detect_blobs(img)
+    assert len(b) == 5 and b.merged.sum() == 2
+    got = b.centroids[~b.merged]
+    order = np.lexsort((singles[:, 0], singles[:, 1]))
+    np.testing.assert_allclose(got, singles[order], atol=0.02)
