@@ -226,11 +226,22 @@ def _auto_level(grey: np.ndarray, min_contrast: float, top: float) -> float:
     """:func:`auto_threshold` given the image's maximum ``top`` (over every second row)."""
     # An even step: the sampled rows are among those the coarse pass reads (still cached).
     step = max(2, 2 * int(np.sqrt(grey.size / 2048) / 2 + 0.5))
-    sample = grey[::step, ::step].astype(np.float32).ravel()
-    half = sample.size // 2
-    bg = float(np.partition(sample, half)[half])
-    dev = np.abs(sample - bg)
-    sigma = 1.4826 * float(np.partition(dev, half)[half])
+    if grey.dtype == np.uint8:
+        # The same order statistics from histograms (np.partition is slow on the many equal
+        # values of a dark frame): the smallest level whose cumulative count exceeds half.
+        sample = grey[::step, ::step].ravel()
+        half = sample.size // 2
+        hist = np.bincount(sample, minlength=256)
+        bg_i = int(np.searchsorted(np.cumsum(hist), half, side="right"))
+        dev_hist = np.bincount(np.abs(np.arange(256) - bg_i), weights=hist)
+        bg = float(bg_i)
+        sigma = 1.4826 * float(np.searchsorted(np.cumsum(dev_hist), half, side="right"))
+    else:
+        sample = grey[::step, ::step].astype(np.float32).ravel()
+        half = sample.size // 2
+        bg = float(np.partition(sample, half)[half])
+        dev = np.abs(sample - bg)
+        sigma = 1.4826 * float(np.partition(dev, half)[half])
     sub = np.ascontiguousarray(grey[::8, ::8]) if grey.size > 65536 else grey
     return max(_otsu(sub), bg + 6.0 * sigma, bg + min_contrast * (top - bg))
 
@@ -266,7 +277,7 @@ def _coarse_cells(grey: np.ndarray, level: float, f: int, pooled: np.ndarray | N
         if pts is None:
             return None
         pts = pts.reshape(-1, 2).astype(np.int64)
-        return pts[:, 1], pts[:, 0], cells
+        return pts[:, 1], pts[:, 0]
     h, w = grey.shape
     # Every second row is enough to find a blob at least 2 rows tall (the exact pass then
     # works on all rows of its region); it halves the cost of this full-image pass.
@@ -278,7 +289,17 @@ def _coarse_cells(grey: np.ndarray, level: float, f: int, pooled: np.ndarray | N
     pts[:, 1] *= row_step
     wc = (w + f - 1) // f
     cell = np.unique((pts[:, 1] // f) * wc + pts[:, 0] // f)
-    return cell // wc, cell % wc, None
+    return cell // wc, cell % wc
+
+
+def _squeeze(v: np.ndarray, size: int) -> np.ndarray:
+    """New coordinates for ``v`` (ints in ``[0, size)``): the occupied values in order, one
+    empty slot after each run of them, none before the first (adjacency, and its absence,
+    are kept)."""
+    occ = np.zeros(size + 1, bool)
+    occ[v + 1] = True
+    kept = occ[1:] | occ[:-1]
+    return np.cumsum(kept)[v] - 1
 
 
 def _coarse_regions(
@@ -296,44 +317,16 @@ def _coarse_regions(
     found = _coarse_cells(grey, level, f, pooled)
     if found is None:
         return np.zeros((0, 4), np.int64)
-    cy, cx, cells = found
-    wc, hc = (w + f - 1) // f, (h + f - 1) // f
-    cell = cy * wc + cx
-    if cells is not None:
-        # The cell image exists already: one labelling call, on the rows and columns that
-        # hold cells (markers usually fill a small part of the frame).
-        r0, c0 = int(cy[0]), int(cx.min())
-        roi = np.ascontiguousarray(cells[r0 : int(cy[-1]) + 1, c0 : int(cx.max()) + 1])
-        _, img_lab = cv2.connectedComponents(roi, connectivity=8, ltype=cv2.CV_32S)
-        lab = img_lab[cy - r0, cx - c0] - 1
-        n = int(lab.max()) + 1
-    elif len(cell) <= 1500:
-        # Group cells by 8-connectivity: propagate the smallest index over neighbour pairs.
-        # Neighbour pairs by looking up the 8 neighbouring cell ids in the sorted cell list.
-        ddx = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
-        ddy = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
-        nb = cell[:, None] + ddy * wc + ddx
-        valid = (cx[:, None] + ddx >= 0) & (cx[:, None] + ddx < wc)
-        pos = np.minimum(np.searchsorted(cell, nb), len(cell) - 1)
-        hit = valid & (cell[pos] == nb)
-        i, jj = np.nonzero(hit)
-        j = pos[i, jj]
-        lab = np.arange(len(cell))
-        while True:
-            new = lab.copy()
-            np.minimum.at(new, i, lab[j])
-            new = new[new]
-            if np.array_equal(new, lab):
-                break
-            lab = new
-        _, lab = np.unique(lab, return_inverse=True)
-        n = int(lab.max()) + 1
-    else:
-        coarse = np.zeros((hc, wc), np.uint8)
-        coarse[cy, cx] = 1
-        _, img_lab = cv2.connectedComponents(coarse, connectivity=8, ltype=cv2.CV_32S)
-        lab = img_lab[cy, cx] - 1
-        n = int(lab.max()) + 1
+    cy, cx = found
+    # Label a compressed cell image: the occupied rows and columns only, each run of empty
+    # ones replaced by a single empty one. That keeps 8-connectivity exactly, and is a
+    # fraction of the full cell grid.
+    r, c = _squeeze(cy, (h + f - 1) // f), _squeeze(cx, (w + f - 1) // f)
+    small = np.zeros((int(r.max()) + 1, int(c.max()) + 1), np.uint8)
+    small[r, c] = 1
+    _, img_lab = cv2.connectedComponents(small, connectivity=8, ltype=cv2.CV_32S)
+    lab = img_lab[r, c] - 1
+    n = int(lab.max()) + 1
     # Each group's cell range (ufunc.at on matching integer dtypes is a fast loop).
     cx, cy, lab = cx.astype(np.int64), cy.astype(np.int64), lab.astype(np.intp)
     g0 = np.full((2, n), np.iinfo(np.int64).max)
@@ -551,9 +544,10 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     H = int(heights.max())
     Sw = int(widths.max()) + 2  # tile width: ≥ 2 empty columns, wider than the 2 px rim
     cols, rows, bi = np.arange(Sw), np.arange(H), np.arange(B)
-    xs = np.minimum(x0[:, None] + cols, w_img - 1)  # (B, Sw)
-    ys = np.minimum(y0[:, None] + rows, h_img - 1)  # (B, H)
-    strip3 = grey.reshape(-1).take(ys.T[:, :, None] * w_img + xs[None])  # (H, B, Sw)
+    # Pixels outside a box (right of it, below it) are never used: the flat index may run
+    # into the next row or past the end ('clip').
+    start = (y0 + rows[:, None]) * w_img + x0  # (H, B)
+    strip3 = grey.reshape(-1).take(start[:, :, None] + cols, mode="clip")  # (H, B, Sw)
     strip = strip3.reshape(H, B * Sw)
     in_x = cols < widths[:, None]  # (B, Sw)
     inside = ((rows[:, None] < heights)[:, :, None] & in_x).reshape(H, B * Sw)
@@ -562,12 +556,13 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     inner = strip3[1 : H - 1]
     frame = np.concatenate(
         [strip3[0], strip3[heights - 1, bi], inner[:, :, 0].T, inner[:, bi, widths - 1].T], axis=1
-    ).astype(np.float64)
+    )
     in_r = rows[: max(H - 2, 0)] < (heights - 2)[:, None]
-    frame[~np.concatenate([in_x, in_x, in_r, in_r], axis=1)] = np.inf
+    in_frame = np.concatenate([in_x, in_x, in_r, in_r], axis=1)
+    # float32 holds 8/16-bit and float32 grey levels exactly, and sorts fast; padding: +inf.
+    frame = np.where(in_frame, frame, np.float32(np.inf))
     frame.sort(axis=1)
-    n_frame = 2 * widths + 2 * np.maximum(heights - 2, 0)
-    bgs = np.minimum(frame[bi, n_frame // 2], level)
+    bgs = np.minimum(frame[bi, in_frame.sum(axis=1) // 2].astype(np.float64), level)
     mask = ((strip > level) & inside).view(np.uint8)
     # 16-bit labels when they cannot overflow (8-connected: ≤ ⌈H/2⌉·⌈W/2⌉ components), so
     # that cv2.dilate can grow them directly.
@@ -612,19 +607,17 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     xx, yy = sel[:, 0], sel[:, 1]
     flat_sel = yy * (B * Sw) + xx
     o = owner.reshape(-1).take(flat_sel).astype(np.intp)
-    xl = (xx % Sw).astype(np.float64)
-    yl = yy.astype(np.float64)
+    xl, yl = xx % Sw, yy
     w = np.maximum(strip.reshape(-1).take(flat_sel) - bgs[box_of[o]], 0.0)
-    # Raw moments of all components in one bincount: (6, K) weights, component + n·moment.
+    # Raw moments (local tile coordinates keep them well conditioned).
     wx, wy = w * xl, w * yl
-    weights = np.stack([w, wx, wy, wx * xl, wy * yl, wx * yl])
-    m = np.bincount((o + n * np.arange(6)[:, None]).ravel(), weights.ravel(), 6 * n)
-    m = m.reshape(6, n)
-    s0 = m[0]
+    s0 = np.bincount(o, w, n)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = m[1:] / s0
-    cx, cy = mean[0], mean[1]
-    cxx, cyy, cxy = mean[2] - cx * cx, mean[3] - cy * cy, mean[4] - cx * cy
+        cx = np.bincount(o, wx, n) / s0
+        cy = np.bincount(o, wy, n) / s0
+        cxx = np.bincount(o, wx * xl, n) / s0 - cx * cx
+        cyy = np.bincount(o, wy * yl, n) / s0 - cy * cy
+        cxy = np.bincount(o, wx * yl, n) / s0 - cx * cy
     tr, det = cxx + cyy, cxx * cyy - cxy * cxy
     disc = np.sqrt(np.maximum(tr * tr / 4.0 - det, 0.0))
     lmax, lmin = tr / 2.0 + disc, np.maximum(tr / 2.0 - disc, 0.0)
