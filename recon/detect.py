@@ -573,23 +573,9 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     redo = np.zeros(B, dtype=bool)
     if n <= 1:
         return None, redo
-    pts = cv2.findNonZero(mask).reshape(-1, 2)
-    ox, oy = pts[:, 0], pts[:, 1]
-    flat_on = oy * (B * Sw) + ox
-    ol = lab.reshape(-1).take(flat_on).astype(np.intp)
-    area = np.bincount(ol, minlength=n)
-    # Peak per component: ufunc.at is fast when the array and the values share a dtype.
-    peak_v = np.zeros(n, strip.dtype)
-    if not np.issubdtype(strip.dtype, np.unsignedinteger):
-        peak_v[:] = strip.min()
-    np.maximum.at(peak_v, ol, strip.reshape(-1).take(flat_on))
-    peak = peak_v.astype(np.float64)
-    box_of = np.zeros(n, np.intp)
-    box_of[ol] = ox // Sw
     # A component touching an inner box edge (not the image border) belongs to a
-    # neighbouring box: it is measured there.
-    # The labels on those edges: rows 0 and h - 1, columns 0 and w - 1 of each tile (label 0
-    # outside the boxes).
+    # neighbouring box: it is measured there. The labels on those edges: rows 0 and h - 1,
+    # columns 0 and w - 1 of each tile (label 0 outside the boxes).
     lab3 = lab.reshape(H, B, Sw)
     touches = np.zeros(n, bool)
     touches[lab3[0, y0 > 0]] = True
@@ -603,12 +589,27 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     else:
         grown = cv2.dilate(lab.astype(np.float32), np.ones((5, 5), np.uint8)).astype(np.int32)
     owner = np.where(mask.view(bool), lab, grown)
+    # One list of support pixels serves everything: a component's own pixels are the
+    # support pixels above threshold.
     sel = cv2.findNonZero(((owner > 0) & inside).view(np.uint8)).reshape(-1, 2)
     xx, yy = sel[:, 0], sel[:, 1]
     flat_sel = yy * (B * Sw) + xx
     o = owner.reshape(-1).take(flat_sel).astype(np.intp)
+    on = mask.reshape(-1).take(flat_sel)  # 1 on the component, 0 on its rim
+    v = strip.reshape(-1).take(flat_sel)
+    area = np.bincount(o, on, n)
+    box_of = np.zeros(n, np.intp)
+    box_of[o] = xx // Sw
+    # Peak per component: ufunc.at is fast when the array and the values share a dtype.
+    if np.issubdtype(strip.dtype, np.unsignedinteger):
+        peak_v = np.zeros(n, strip.dtype)
+        np.maximum.at(peak_v, o, v * on)  # rim pixels count as 0, below every peak
+    else:
+        peak_v = np.full(n, -np.inf, strip.dtype)
+        np.maximum.at(peak_v, o, np.where(on > 0, v, -np.inf).astype(strip.dtype))
+    peak = peak_v.astype(np.float64)
     xl, yl = xx % Sw, yy
-    w = np.maximum(strip.reshape(-1).take(flat_sel) - bgs[box_of[o]], 0.0)
+    w = np.maximum(v - bgs[box_of[o]], 0.0)
     # Raw moments (local tile coordinates keep them well conditioned).
     wx, wy = w * xl, w * yl
     s0 = np.bincount(o, w, n)
