@@ -2,13 +2,18 @@
 
 The detector takes an array (never a path). It works in two passes:
 
-1. a coarse pass finds candidate regions cheaply: the pixels above the threshold are listed
-   and grouped in cells of ``DetectOptions.coarse_factor`` px (the same as labelling a
-   max-pooled image, so even a 3 px marker is kept), and the threshold itself comes from a
-   sparse sample;
+1. a coarse pass finds candidate regions cheaply: cells of ``DetectOptions.coarse_factor`` px
+   holding a pixel above the threshold (on every second row), grouped by 8-connectivity (the
+   same as labelling a max-pooled image, so even a 3 px marker is kept); the threshold itself
+   comes from a sparse sample. For the default 4 px cells and frame sizes that are multiples
+   of 4, the rows are max-pooled in pairs, thresholded, and each cell's 4 mask bytes read as
+   one 32-bit word: three OpenCV calls over the image and no per-pixel Python work;
 2. the exact work happens only in a small region of interest around each candidate, at full
    resolution: connected components, size and shape filters, the background level, and a
-   grey-weighted centroid on background-subtracted intensities.
+   grey-weighted centroid on background-subtracted intensities. For the weighted centroid all
+   regions are gathered side by side into one strip and measured together (one labelling
+   call, moments by ``np.bincount``), without a Python loop over blobs; a region with a blob
+   that looks merged is measured again on its own, where it can be split.
 
 Pixel convention: the origin is at the *centre* of the top-left pixel, ``x`` to the right and
 ``y`` down, the same as ``cv2.projectPoints``. Pixel ``(row i, column j)`` covers
@@ -261,15 +266,16 @@ def _coarse_cells(grey: np.ndarray, level: float, f: int, pooled: np.ndarray | N
     """Cells of ``f × f`` px holding a pixel above ``level`` on an even row.
 
     Returns ``(cy, cx)`` int64 arrays of cell rows and columns in row-major order. With
-    ``pooled`` (see :func:`_pooled_rows`) the row-pair maxima are thresholded and each run of
-    4 mask bytes read as one 32-bit word, so a cell is a nonzero word: no per-pixel lists.
+    ``pooled`` (see :func:`_pooled_rows`; 8-bit ones are thresholded in place, so they are
+    spent) the row-pair maxima are thresholded and each run of 4 mask bytes read as one
+    32-bit word, so a cell is a nonzero word: no per-pixel lists.
     """
     import cv2
 
     lvl = float(np.floor(level)) if np.issubdtype(grey.dtype, np.integer) else float(level)
     if pooled is not None:
         if pooled.dtype == np.uint8:
-            _, mask = cv2.threshold(pooled, lvl, 255, cv2.THRESH_BINARY)
+            _, mask = cv2.threshold(pooled, lvl, 255, cv2.THRESH_BINARY, dst=pooled)
         else:
             mask = cv2.compare(pooled, lvl, cv2.CMP_GT)
         cells = (np.ascontiguousarray(mask).view(np.uint32) != 0).view(np.uint8)
