@@ -226,8 +226,13 @@ def _detect_task(stream, start, stop, size_wh, options: DetectOptions):
     return stream.name, out
 
 
-def detect_capture(capture: Capture, rig, options: ReconOptions | None = None):
+def detect_capture(capture: Capture, rig, options: ReconOptions | None = None, *, on_frames=None):
     """2D blobs of every camera and frame.
+
+    Tasks run chunk by chunk (all cameras of frames [0, 64), then the next 64, ...), and
+    ``on_frames(blobs, start, stop)``, when given, is called in this thread as soon as every
+    camera's frames [start, stop) are in (in frame order), so the caller can match and
+    triangulate them while the workers detect the next chunks.
 
     Returns
     -------
@@ -250,15 +255,27 @@ def detect_capture(capture: Capture, rig, options: ReconOptions | None = None):
         step = T if s.kind is SourceKind.VIDEO else opt.chunk_frames
         for a in range(0, T, max(step, 1)):
             tasks.append((c, s, a, min(a + step, T), size))
+    tasks.sort(key=lambda task: (task[2], task[0]))  # chunk-major: early frames complete first
     bar = tqdm(total=T, desc="detect", unit="frame", disable=not opt.progress, leave=False)
+    have = np.zeros(T, np.int64)  # cameras whose blobs of each frame are in
+    ready = 0  # frames [0, ready) have been handed to on_frames
 
     def consume(c, name, out):
+        nonlocal ready
         for k, b, skip in out:
             blobs[c][k] = b
+            have[k] += 1
             if skip is not None:
                 skipped.append(skip)
                 log.warning("skipped %s", skip)
         bar.update(len(out) / len(names))
+        if on_frames is not None:
+            stop = ready
+            while stop < T and have[stop] == len(names):
+                stop += 1
+            if stop > ready:
+                on_frames(blobs, ready, stop)
+                ready = stop
 
     try:
         if opt.workers <= 1 or len(tasks) <= 1:
@@ -371,41 +388,41 @@ def reconstruct(
     cams = [rig.camera(n) for n in cap.names]
     geo = ViewGeometry.from_cameras(cams)
     log.info("reconstructing %d frames from cameras %s", cap.n_frames, ", ".join(cap.names))
-
-    blobs, skipped = detect_capture(cap, rig, opt)
-
-    # Undistort all of a camera's centroids at once.
     T, C = cap.n_frames, len(cams)
-    xy = [[None] * T for _ in range(C)]
-    n_blobs = {}
-    for c, cam in enumerate(cams):
-        lens = [0 if b is None else len(b[0]) for b in blobs[c]]
-        n_blobs[cam.name] = int(sum(lens))
-        allc = [b[0] for b in blobs[c] if b is not None and len(b[0])]
-        und = cam.undistort(np.concatenate(allc)) if allc else np.zeros((0, 2))
-        pos = 0
-        for k, n in enumerate(lens):
-            xy[c][k] = und[pos : pos + n]
-            pos += n
     frames: list[FramePoints] = []
+    n_blobs = dict.fromkeys(cap.names, 0)
     empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
-    bar = tqdm(total=T, desc="triangulate", unit="frame", disable=not opt.progress, leave=False)
-    with bar:
-        for a in range(0, T, _MATCH_CHUNK):
-            ks = range(a, min(a + _MATCH_CHUNK, T))
-            per = [
-                [blobs[c][k] if blobs[c][k] is not None else empty for c in range(C)] for k in ks
-            ]
+    bar = tqdm(
+        total=T, desc="triangulate", unit="frame", disable=not opt.progress, leave=False, position=1
+    )
+
+    def match_chunk(blobs, start: int, stop: int) -> None:
+        """Undistort and match frames [start, stop) (called while later frames are detected)."""
+        for a in range(start, stop, _MATCH_CHUNK):
+            ks = range(a, min(a + _MATCH_CHUNK, stop))
+            per = [[empty if blobs[c][k] is None else blobs[c][k] for k in ks] for c in range(C)]
+            xy = []
+            for c, cam in enumerate(cams):
+                lens = [len(p[0]) for p in per[c]]
+                n_blobs[cam.name] += int(sum(lens))
+                allc = [p[0] for p in per[c] if len(p[0])]
+                und = cam.undistort(np.concatenate(allc)) if allc else np.zeros((0, 2))
+                xy.append(np.split(und, np.cumsum(lens)[:-1]))
             frames.extend(
                 match_frames(
                     geo,
-                    [[xy[c][k] for c in range(C)] for k in ks],
-                    radius_px=[[p[1] for p in pk] for pk in per],
-                    merged=[[p[2] for p in pk] for pk in per],
+                    [[xy[c][i] for c in range(C)] for i in range(len(ks))],
+                    radius_px=[[per[c][i][1] for c in range(C)] for i in range(len(ks))],
+                    merged=[[per[c][i][2] for c in range(C)] for i in range(len(ks))],
                     options=opt.match,
                 )
             )
             bar.update(len(ks))
+
+    with bar:
+        _, skipped = detect_capture(cap, rig, opt, on_frames=match_chunk)
+    if len(frames) != T:
+        raise RuntimeError(f"matched {len(frames)} of {T} frames")  # a bug, not bad input
     track_opt = opt.track or TrackOptions(gate_mm=_gate_from_markerset(ms))
     tracks = link_tracks(frames, track_opt)
     lab = label_tracks(

@@ -11,7 +11,7 @@ from jcor.errors import InputFileError, JcorError
 from recon.formats import read_trajectory
 from recon.frames import Capture
 from recon.markerset import builtin_markerset, default_markerset
-from recon.pipeline import ReconOptions, reconstruct, write_result
+from recon.pipeline import ReconOptions, detect_capture, reconstruct, write_result
 from tests.recon.synthetic import four_camera_rig, hand_motion, render_frames, write_capture
 
 OPT = ReconOptions(progress=False, workers=1)
@@ -159,3 +159,42 @@ def test_video_capture(scene, tmp_path):
     err = np.linalg.norm(res.measured.positions - X, axis=-1)
     assert np.sqrt(np.nanmean(err**2)) < 0.5  # lossy JPEG frames
     assert res.summary.unlabelled_points == 0
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_frames_handed_on_in_order_while_detecting(scene, workers):
+    """on_frames sees every frame once, in order, with every camera's blobs already in."""
+    rig, _ms, _X, frames = scene
+    calls = []
+
+    def on_frames(blobs, start, stop):
+        assert all(blobs[c][k] is not None for c in range(4) for k in range(start, stop))
+        calls.append((start, stop))
+
+    opt = ReconOptions(progress=False, workers=workers, chunk_frames=5)
+    blobs, skipped = detect_capture(Capture.from_arrays(frames), rig, opt, on_frames=on_frames)
+    assert calls == [(0, 5), (5, 10), (10, 12)] and skipped == []
+    plain, _ = detect_capture(Capture.from_arrays(frames), rig, opt)  # without on_frames
+    for cam_a, cam_b in zip(blobs, plain, strict=True):
+        for a, b in zip(cam_a, cam_b, strict=True):
+            np.testing.assert_array_equal(a[0], b[0])
+
+
+def test_chunking_does_not_change_the_points(scene):
+    """Matching chunk by chunk (while detecting) gives the same points as one big chunk."""
+    rig, ms, _X, frames = scene
+    a = reconstruct(Capture.from_arrays(frames), rig, ms, OPT)
+    b = reconstruct(
+        Capture.from_arrays(frames),
+        rig,
+        ms,
+        ReconOptions(progress=False, workers=2, chunk_frames=3),
+    )
+    assert len(a.frame_points) == len(b.frame_points) == 12
+    for p, q in zip(a.frame_points, b.frame_points, strict=True):
+        np.testing.assert_array_equal(p.blob_index, q.blob_index)
+        np.testing.assert_allclose(p.points, q.points, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(a.tracks.point_index, b.tracks.point_index)
+    np.testing.assert_allclose(a.trajectory.positions, b.trajectory.positions, rtol=0, atol=1e-9)
+    assert a.summary.blobs_per_camera == b.summary.blobs_per_camera
+    assert sum(a.summary.blobs_per_camera.values()) >= 0.9 * 12 * 7 * 4
