@@ -80,6 +80,16 @@ class LabelOptions:
         When re-identifying by geometry, a finger chain whose best and second-best
         assignments cost within this much of each other (in squared-σ units) is left for a
         later frame rather than guessed.
+    min_diameter_ratio : float
+        A point whose estimated diameter is below this fraction of the smallest marker
+        diameter is a partly hidden marker (skin or another marker covers part of its disc,
+        which shifts the blob centroid by millimetres): it takes no label, and a labelled
+        sample that small is left out (a gap the spline fills or the summary reports).
+        0 disables the check; points without a diameter estimate are always kept.
+    max_overlap_frames : int
+        A track may take the label of a track it overlaps by at most this many frames at
+        the ends (a marker whose track restarts while a fragment of it is still tracked);
+        frames where a marker then has two points are left out (gaps).
     """
 
     scale_range: tuple[float, float] = (0.8, 1.25)
@@ -94,11 +104,17 @@ class LabelOptions:
     reid_gate_mm: float = 4.0
     reid_gate_per_frame_mm: float = 1.0
     ambiguity: float = 4.0
+    min_diameter_ratio: float = 0.8
+    max_overlap_frames: int = 3
 
     def __post_init__(self) -> None:
         lo, hi = self.scale_range
         if not 0 < lo <= 1 <= hi:
             raise ValueError(f"scale_range: need 0 < lo ≤ 1 ≤ hi, got {self.scale_range}")
+        if not 0 <= self.min_diameter_ratio < 1:
+            raise ValueError(
+                f"min_diameter_ratio: need 0 ≤ ratio < 1, got {self.min_diameter_ratio}"
+            )
 
 
 def similarity_fit(src, dst, scale_range=(0.8, 1.25)):
@@ -421,6 +437,9 @@ class Labelling:
         Points (over all frames) on tracks that no label fits.
     never_found : tuple of str
         Markers with no data at all.
+    partial_points : int
+        Labelled samples left out because the point looked like a partly hidden marker
+        (diameter below ``LabelOptions.min_diameter_ratio`` × the marker's).
     """
 
     track_label: np.ndarray
@@ -430,12 +449,35 @@ class Labelling:
     key_frame: int
     unlabelled_points: int
     never_found: tuple[str, ...]
+    partial_points: int = 0
 
 
-def _overlaps(tracks: Tracks, k: int, label: int, track_label: np.ndarray) -> bool:
+def _partial(fp: FramePoints, diameter_mm, ratio: float) -> np.ndarray:
+    """(N,) bool: points smaller than ``ratio × diameter_mm`` (a scalar or (N,))."""
+    d = np.asarray(fp.diameter_mm, float)
+    return np.isfinite(d) & (d < ratio * np.asarray(diameter_mm, float))
+
+
+def _overlaps(
+    tracks: Tracks, k: int, label: int, track_label: np.ndarray, max_overlap: int = 0
+) -> bool:
+    """Track ``k`` cannot take ``label``: a track with that label shares frames with it.
+
+    Up to ``max_overlap`` shared frames at the ends are tolerated (a marker's track that
+    begins while a fragment of the same marker, e.g. from a partly hidden blob, is still
+    going); neither track may lie within the other. The shared frames are left out.
+    """
     same = np.nonzero(track_label == label)[0]
     s, e = tracks.start[k], tracks.stop[k]
-    return bool(np.any((tracks.start[same] < e) & (tracks.stop[same] > s)))
+    s2, e2 = tracks.start[same], tracks.stop[same]
+    shared = np.minimum(e, e2) - np.maximum(s, s2)
+    hit = shared > 0
+    if not hit.any():
+        return False
+    if max_overlap <= 0:
+        return True
+    inside = ((s2 <= s) & (e2 >= e)) | ((s <= s2) & (e >= e2))
+    return bool(np.any(hit & ((shared > max_overlap) | inside)))
 
 
 def _reidentify(tracks: Tracks, track_label, todo, present, t, direction, M, opt) -> dict:
@@ -550,6 +592,8 @@ def label_tracks(
     track_label = np.full(K, -1, dtype=np.int64)
 
     fit_set, fit_opt = markerset, opt
+    d_min = float(np.min(markerset.diameters_mm))
+    small = [_partial(fp, d_min, opt.min_diameter_ratio) for fp in frames]
 
     def frame_fit(t: int, candidate_tracks=None, strict: bool = False) -> FrameLabels:
         fp = frames[t]
@@ -560,7 +604,7 @@ def label_tracks(
             i = tracks.point_index[t, k]
             if track_label[k] >= 0:
                 fixed[int(track_label[k])] = int(i)
-            elif candidate_tracks is None or k in candidate_tracks:
+            elif (candidate_tracks is None or k in candidate_tracks) and not small[t][i]:
                 cand[i] = True
         return label_frame(
             fp.points,
@@ -578,7 +622,7 @@ def label_tracks(
             if track_label[k] >= 0:
                 continue
             lab = fl.labels[tracks.point_index[t, k]]
-            if lab >= 0 and not _overlaps(tracks, k, lab, track_label):
+            if lab >= 0 and not _overlaps(tracks, k, lab, track_label, opt.max_overlap_frames):
                 track_label[k] = lab
                 n += 1
         return n
@@ -647,12 +691,14 @@ def label_tracks(
             g = int(fl.labels[tracks.point_index[t, k]]) if fl.ok else -1
             m = by_motion.get(k, -1)
             choice = m if g < 0 else (g if m < 0 or m == g else -1)
-            if choice >= 0 and not _overlaps(tracks, k, choice, track_label):
+            if choice >= 0 and not _overlaps(
+                tracks, k, choice, track_label, opt.max_overlap_frames
+            ):
                 track_label[k] = choice
     positions = np.full((T, M, 3), np.nan)
     residual = np.full((T, M), np.nan)
     views = np.zeros((T, M), dtype=np.int64)
-    unlabelled = 0
+    unlabelled = partial = 0
     for k in range(K):
         rows = np.nonzero(tracks.point_index[:, k] >= 0)[0]
         if track_label[k] < 0:
@@ -661,8 +707,21 @@ def label_tracks(
         m = track_label[k]
         for t in rows:
             i = tracks.point_index[t, k]
+            d = frames[t].diameter_mm[i]
+            if np.isfinite(d) and d < opt.min_diameter_ratio * markerset.diameters_mm[m]:
+                partial += 1
+                continue
             positions[t, m] = frames[t].points[i]
             residual[t, m] = frames[t].residual_px[i]
             views[t, m] = int((frames[t].blob_index[i] >= 0).sum())
+    # Frames where two tracks of one marker overlap: which point is right is unknown.
+    double = np.zeros((T, M), bool)
+    for m in range(M):
+        ks = np.nonzero(track_label == m)[0]
+        if len(ks) > 1:
+            double[:, m] = (tracks.point_index[:, ks] >= 0).sum(axis=1) > 1
+    positions[double] = np.nan
+    residual[double] = np.nan
+    views[double] = 0
     never = tuple(markerset.markers[m] for m in range(M) if not (track_label == m).any())
-    return Labelling(track_label, positions, residual, views, key, unlabelled, never)
+    return Labelling(track_label, positions, residual, views, key, unlabelled, never, partial)
