@@ -90,6 +90,10 @@ class LabelOptions:
         A track may take the label of a track it overlaps by at most this many frames at
         the ends (a marker whose track restarts while a fragment of it is still tracked);
         frames where a marker then has two points are left out (gaps).
+    chain_tol_mm : float
+        Slack of the chain check: a finger sample whose distance to another marker of its
+        finger leaves that distance's range over the trial (2nd–98th percentile of the
+        reliable samples) by more than this is left out.
     """
 
     scale_range: tuple[float, float] = (0.8, 1.25)
@@ -105,7 +109,8 @@ class LabelOptions:
     reid_gate_per_frame_mm: float = 1.0
     ambiguity: float = 4.0
     min_diameter_ratio: float = 0.8
-    max_overlap_frames: int = 3
+    max_overlap_frames: int = 10
+    chain_tol_mm: float = 2.5
 
     def __post_init__(self) -> None:
         lo, hi = self.scale_range
@@ -198,6 +203,7 @@ def label_frame(
     candidates=None,
     options: LabelOptions | None = None,
     strict: bool = False,
+    pair_ranges: Mapping[tuple[int, int], tuple[float, float]] | None = None,
 ) -> FrameLabels:
     """Fit the marker set to one frame's points.
 
@@ -214,6 +220,11 @@ def label_frame(
     options : LabelOptions, optional
     strict : bool
         Leave an ambiguous finger chain unlabelled instead of taking the best guess.
+    pair_ranges : Mapping[(int, int), (float, float)], optional
+        Marker pair (a < b in chain order) -> (lo, hi) mm: the distances between markers of
+        one finger seen over the trial. A finger assignment that leaves a range by more
+        than ``options.chain_tol_mm`` is rejected (this also checks non-neighbours, e.g.
+        a tip whose middle markers are hidden).
 
     Returns
     -------
@@ -318,13 +329,15 @@ def label_frame(
         )
     # Finger chains.
     for chain in markerset.chain_indices.values():
-        _label_chain(P, diam, chain, labels, free, (s, R, t), pred_all, markerset, opt, strict)
+        _label_chain(
+            P, diam, chain, labels, free, (s, R, t), pred_all, markerset, opt, strict, pair_ranges
+        )
         free = free & (labels < 0)
     return FrameLabels(labels, hand_rms, True, "")
 
 
 def _label_chain(
-    P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt, strict=False
+    P, diam, chain, labels, free, fit, pred_all, ms: MarkerSet, opt, strict=False, ranges=None
 ) -> None:
     """Assign the missing markers of one chain (in place).
 
@@ -348,6 +361,11 @@ def _label_chain(
         (chain[k], chain[k + 1], scale * np.linalg.norm(tmpl[chain[k + 1]] - tmpl[chain[k]]))
         for k in range(len(chain) - 1)
     ]
+    pairs = [
+        (a, b, *ranges[(a, b)])
+        for a, b in itertools.combinations(chain, 2)
+        if ranges and (a, b) in ranges
+    ]
     options_per = [[*idx, -1] for _ in missing]
     best, best_cost = None, np.inf
     runner_cost = np.inf  # best cost of an assignment that conflicts with the best one
@@ -366,6 +384,12 @@ def _label_chain(
                     bad = True
                     break
                 cost += (err / opt.link_sigma_mm) ** 2
+        for a, b, lo, hi in pairs:
+            if a in assign and b in assign:
+                dist = np.linalg.norm(P[assign[a]] - P[assign[b]])
+                if dist < lo - opt.chain_tol_mm or dist > hi + opt.chain_tol_mm:
+                    bad = True
+                    break
         if bad:
             continue
         # Fingers flex palmar: in the hand's x-y plane (x dorsal, y distal) each link turns
@@ -440,6 +464,9 @@ class Labelling:
     partial_points : int
         Labelled samples left out because the point looked like a partly hidden marker
         (diameter below ``LabelOptions.min_diameter_ratio`` × the marker's).
+    refuted_points : int
+        Labelled finger samples left out because their distances to the other markers of
+        their finger broke the ranges learned from the trial (``LabelOptions.chain_tol_mm``).
     """
 
     track_label: np.ndarray
@@ -450,6 +477,7 @@ class Labelling:
     unlabelled_points: int
     never_found: tuple[str, ...]
     partial_points: int = 0
+    refuted_points: int = 0
 
 
 def _partial(fp: FramePoints, diameter_mm, ratio: float) -> np.ndarray:
@@ -592,6 +620,7 @@ def label_tracks(
     track_label = np.full(K, -1, dtype=np.int64)
 
     fit_set, fit_opt = markerset, opt
+    ranges: dict[tuple[int, int], tuple[float, float]] = {}
     d_min = float(np.min(markerset.diameters_mm))
     small = [_partial(fp, d_min, opt.min_diameter_ratio) for fp in frames]
 
@@ -614,6 +643,7 @@ def label_tracks(
             candidates=cand,
             options=fit_opt,
             strict=strict,
+            pair_ranges=ranges,
         )
 
     def adopt(t: int, fl: FrameLabels) -> int:
@@ -669,35 +699,106 @@ def label_tracks(
     fit_set = _trial_template(markerset, frames[key], tracks, track_label, key, opt)
     if fit_set is not markerset:
         fit_opt = dataclasses.replace(opt, scale_range=(0.97, 1.03))
-    # Sweep forward, then backward, labelling tracks as they appear.
-    attempts = np.zeros(K, dtype=np.int64)
-    for t in [*range(key, T), *range(key - 1, -1, -1)]:
-        ks = np.nonzero(tracks.point_index[t] >= 0)[0]
-        todo = [k for k in ks if track_label[k] < 0 and attempts[k] < opt.max_track_attempts]
-        if not todo:
-            continue
-        present = set(track_label[ks][track_label[ks] >= 0].tolist())
-        if len(present) == M:
-            continue
-        # Two cues: continuity (a marker lost just before, nearby) and geometry (the fit with
-        # the labelled markers held fixed). Take a label only where they do not disagree.
-        by_motion = _reidentify(
-            tracks, track_label, todo, present, t, 1 if t >= key else -1, M, opt
+    banned: set[tuple[int, int]] = set()  # (track, marker) pairs the chain check refuted
+
+    def may_take(k: int, m: int) -> bool:
+        return (k, m) not in banned and not _overlaps(
+            tracks, k, m, track_label, opt.max_overlap_frames
         )
-        for k in todo:
-            attempts[k] += 1
-        fl = frame_fit(t, set(todo), strict=True)
-        for k in todo:
-            g = int(fl.labels[tracks.point_index[t, k]]) if fl.ok else -1
-            m = by_motion.get(k, -1)
-            choice = m if g < 0 else (g if m < 0 or m == g else -1)
-            if choice >= 0 and not _overlaps(
-                tracks, k, choice, track_label, opt.max_overlap_frames
-            ):
-                track_label[k] = choice
+
+    def sweep() -> None:
+        """Forward, then backward, labelling tracks as they appear."""
+        attempts = np.zeros(K, dtype=np.int64)
+        for t in [*range(key, T), *range(key - 1, -1, -1)]:
+            ks = np.nonzero(tracks.point_index[t] >= 0)[0]
+            todo = [k for k in ks if track_label[k] < 0 and attempts[k] < opt.max_track_attempts]
+            if not todo:
+                continue
+            present = set(track_label[ks][track_label[ks] >= 0].tolist())
+            if len(present) == M:
+                continue
+            # Two cues: continuity (a marker lost just before, nearby) and geometry (the fit
+            # with the labelled markers held fixed). Take a label only where they agree.
+            by_motion = _reidentify(
+                tracks, track_label, todo, present, t, 1 if t >= key else -1, M, opt
+            )
+            for k in todo:
+                attempts[k] += 1
+            fl = frame_fit(t, set(todo), strict=True)
+            for k in todo:
+                g = int(fl.labels[tracks.point_index[t, k]]) if fl.ok else -1
+                m = by_motion.get(k, -1)
+                choice = m if g < 0 else (g if m < 0 or m == g else -1)
+                if choice >= 0 and may_take(k, choice):
+                    track_label[k] = choice
+
+    sweep()
+    out = _assemble(tracks, frames, markerset, track_label, opt)
+    # Learn this trial's finger geometry (the distances between the markers of each finger
+    # over the reliable samples), then label the fingers again under it: a wrong label (a
+    # neighbour's point, a ghost, a tip whose middle markers are hidden) breaks a distance.
+    ranges = _chain_ranges(out, markerset)
+    if ranges:
+        hand = set(markerset.hand_indices.tolist())
+        at_key = tracks.point_index[key] >= 0
+        for k in range(K):
+            if track_label[k] >= 0 and track_label[k] not in hand and not at_key[k]:
+                track_label[k] = -1
+        sweep()
+        out = _assemble(tracks, frames, markerset, track_label, opt)
+    refuted = _chain_check(out.positions, ranges, markerset, opt.chain_tol_mm)
+    # A track refuted in most of its frames loses its label; the sweep runs again without it.
+    redo = False
+    for k in np.nonzero(track_label >= 0)[0]:
+        m = int(track_label[k])
+        own = out.owner[:, m] == k
+        if own.any() and refuted[own, m].mean() > 0.5:
+            banned.add((int(k), m))
+            track_label[k] = -1
+            redo = True
+    if redo:
+        sweep()
+        out = _assemble(tracks, frames, markerset, track_label, opt)
+        refuted = _chain_check(out.positions, ranges, markerset, opt.chain_tol_mm)
+    positions, residual, views = out.positions, out.residual, out.views
+    positions[refuted] = np.nan
+    residual[refuted] = np.nan
+    views[refuted] = 0
+    unlabelled, partial = out.unlabelled, out.partial
+    never = tuple(markerset.markers[m] for m in range(M) if not (track_label == m).any())
+    return Labelling(
+        track_label,
+        positions,
+        residual,
+        views,
+        key,
+        unlabelled,
+        never,
+        partial,
+        int(refuted.sum()),
+    )
+
+
+@dataclass
+class _Assembled:
+    positions: np.ndarray  # (T, M, 3)
+    residual: np.ndarray  # (T, M)
+    views: np.ndarray  # (T, M)
+    diameter: np.ndarray  # (T, M)
+    owner: np.ndarray  # (T, M) track of each sample, -1 in gaps
+    unlabelled: int
+    partial: int
+
+
+def _assemble(tracks: Tracks, frames, markerset: MarkerSet, track_label, opt) -> _Assembled:
+    """The labelled samples per frame and marker, without partly hidden markers and without
+    frames where one marker has two tracks."""
+    T, K, M = tracks.n_frames, tracks.n_tracks, len(markerset)
     positions = np.full((T, M, 3), np.nan)
     residual = np.full((T, M), np.nan)
+    diameter = np.full((T, M), np.nan)
     views = np.zeros((T, M), dtype=np.int64)
+    owner = np.full((T, M), -1, dtype=np.int64)
     unlabelled = partial = 0
     for k in range(K):
         rows = np.nonzero(tracks.point_index[:, k] >= 0)[0]
@@ -713,7 +814,9 @@ def label_tracks(
                 continue
             positions[t, m] = frames[t].points[i]
             residual[t, m] = frames[t].residual_px[i]
+            diameter[t, m] = d
             views[t, m] = int((frames[t].blob_index[i] >= 0).sum())
+            owner[t, m] = k
     # Frames where two tracks of one marker overlap: which point is right is unknown.
     double = np.zeros((T, M), bool)
     for m in range(M):
@@ -722,6 +825,79 @@ def label_tracks(
             double[:, m] = (tracks.point_index[:, ks] >= 0).sum(axis=1) > 1
     positions[double] = np.nan
     residual[double] = np.nan
+    diameter[double] = np.nan
     views[double] = 0
-    never = tuple(markerset.markers[m] for m in range(M) if not (track_label == m).any())
-    return Labelling(track_label, positions, residual, views, key, unlabelled, never, partial)
+    owner[double] = -1
+    return _Assembled(positions, residual, views, diameter, owner, unlabelled, partial)
+
+
+def _chain_pairs(markerset: MarkerSet) -> list[tuple[int, int]]:
+    out = []
+    for chain in markerset.chain_indices.values():
+        out += [(int(a), int(b)) for a, b in itertools.combinations(chain, 2)]
+    return out
+
+
+def _chain_ranges(out: _Assembled, markerset: MarkerSet) -> dict[tuple[int, int], tuple]:
+    """(lo, hi) mm of each within-finger marker distance, over the frames where both markers
+    and every marker between them on the finger are seen reliably (≥ 3 views, diameter
+    within 10 % or unknown): the 2nd and 98th percentiles, so a few wrong labels do not widen
+    them. Requiring the markers between leaves out the frames where wrong labels occur (a
+    tip whose middle markers are hidden). Pairs with fewer than 20 such frames get none."""
+    ok = out.views >= 3
+    d = out.diameter
+    dm = markerset.diameters_mm[None]
+    ok &= ~np.isfinite(d) | (np.abs(d - dm) <= 0.1 * dm)
+    ok &= np.isfinite(out.positions[..., 0])
+    ranges = {}
+    for chain in markerset.chain_indices.values():
+        chain = list(chain)
+        for i, j in itertools.combinations(range(len(chain)), 2):
+            full = ok[:, chain[i : j + 1]].all(axis=1)
+            if full.sum() < 20:
+                continue
+            a, b = chain[i], chain[j]
+            dist = np.linalg.norm(out.positions[full, a] - out.positions[full, b], axis=1)
+            ranges[(int(a), int(b))] = (
+                float(np.percentile(dist, 2)),
+                float(np.percentile(dist, 98)),
+            )
+    return ranges
+
+
+def _chain_check(positions, ranges, markerset: MarkerSet, tol_mm: float) -> np.ndarray:
+    """(T, M) bool: finger samples whose distances to the other markers of their finger
+    leave the learned ranges by more than ``tol_mm``. Per frame, the marker with the most
+    violations goes first (the most distal on a tie; never the knuckle, a hand marker),
+    until the rest agree."""
+    T, M = positions.shape[:2]
+    refuted = np.zeros((T, M), bool)
+    if not ranges:
+        return refuted
+    hand = set(markerset.hand_indices.tolist())
+    seen = np.isfinite(positions[..., 0])
+    for chain in markerset.chain_indices.values():
+        pairs = [(a, b) for a, b in itertools.combinations(chain, 2) if (a, b) in ranges]
+        if not pairs:
+            continue
+        bad = np.zeros((T, len(pairs)), bool)
+        for p, (a, b) in enumerate(pairs):
+            lo, hi = ranges[(a, b)]
+            dist = np.linalg.norm(positions[:, a] - positions[:, b], axis=1)
+            bad[:, p] = seen[:, a] & seen[:, b] & ((dist < lo - tol_mm) | (dist > hi + tol_mm))
+        for t in np.nonzero(bad.any(axis=1))[0]:
+            alive = [m for m in chain if seen[t, m]]
+            active = {p for p in range(len(pairs)) if bad[t, p]}
+            while active:
+                votes = {m: 0 for m in alive if m not in hand}
+                for p in active:
+                    for m in pairs[p]:
+                        if m in votes:
+                            votes[m] += 1
+                if not votes:
+                    break
+                worst = max(votes, key=lambda m: (votes[m], list(chain).index(m)))
+                refuted[t, worst] = True
+                alive.remove(worst)
+                active = {p for p in active if worst not in pairs[p]}
+    return refuted
