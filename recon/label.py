@@ -71,7 +71,11 @@ class LabelOptions:
     max_keyframe_attempts : int
         Frames tried when looking for a first frame with all markers.
     max_track_attempts : int
-        Frames tried to label one unlabelled track.
+        Consecutive frames tried to label one unlabelled track when it appears.
+    retry_every_frames : int
+        After those, an unlabelled track is tried again every this many frames (a marker
+        that reappears among fragments of partly hidden markers is often ambiguous at
+        first); 0: never.
     reid_max_gap_frames, reid_gate_mm, reid_gate_per_frame_mm : int, float, float
         A track that begins within ``reid_max_gap_frames`` of where a marker was lost takes
         that marker's label when it starts within ``reid_gate_mm + reid_gate_per_frame_mm ×
@@ -104,6 +108,7 @@ class LabelOptions:
     size_weight: float = 1.0
     max_keyframe_attempts: int = 40
     max_track_attempts: int = 8
+    retry_every_frames: int = 10
     reid_max_gap_frames: int = 10
     reid_gate_mm: float = 4.0
     reid_gate_per_frame_mm: float = 1.0
@@ -711,7 +716,13 @@ def label_tracks(
         attempts = np.zeros(K, dtype=np.int64)
         for t in [*range(key, T), *range(key - 1, -1, -1)]:
             ks = np.nonzero(tracks.point_index[t] >= 0)[0]
-            todo = [k for k in ks if track_label[k] < 0 and attempts[k] < opt.max_track_attempts]
+            age = np.abs(t - np.where(t >= key, tracks.start[ks], tracks.stop[ks] - 1))
+            retry = (age % opt.retry_every_frames == 0) if opt.retry_every_frames > 0 else False
+            todo = [
+                k
+                for k, r in zip(ks, np.broadcast_to(retry, ks.shape), strict=True)
+                if track_label[k] < 0 and (attempts[k] < opt.max_track_attempts or r)
+            ]
             if not todo:
                 continue
             present = set(track_label[ks][track_label[ks] >= 0].tolist())
