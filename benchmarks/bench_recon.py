@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 
 import numpy as np
 
@@ -38,6 +39,55 @@ from benchmarks.timing import fmt_ratio, one_cv2_thread
 TITLE = "Reconstruction (issue 4)"
 DIAMETERS_PX = (4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 14.0)
 TARGET_RMS_PX = 0.02
+
+
+def cpu_rates(n_images: int, n_markers: int, repeats: int, seed: int = 5) -> dict:
+    """Images per CPU-second (``time.thread_time``) of jcor and SimpleBlobDetector.
+
+    The same images as :func:`benchmarks.bench_detect_peers.run` (same seeds). On a shared
+    machine the wall-clock rate also counts the time the process waited for a core; the
+    CPU-time rate does not, so it is the closer estimate of one dedicated core (cache and
+    memory contention from other jobs still slow it).
+    """
+    out = {}
+    det = bench_detect_peers.simple_blob_detector()
+    methods = {
+        "jcor detect_blobs (weighted centroid)": lambda ims: bench_detect_peers.run_jcor(ims),
+        "OpenCV SimpleBlobDetector": lambda ims: [det.detect(im) for im in ims],
+    }
+    for k, (case_name, case) in enumerate(bench_detect_peers.CASES.items()):
+        images, _, _ = bench_detect_peers.make_images(n_images, n_markers, case, seed + k)
+        res = {}
+        for name, fn in methods.items():
+            fn(images)
+            rates = []
+            for _ in range(max(int(repeats), 1)):
+                t0 = time.thread_time()
+                fn(images)
+                rates.append(n_images / (time.thread_time() - t0))
+            res[name] = {
+                "images_per_cpu_s": float(np.median(rates)),
+                "spread": 0.5 * (max(rates) - min(rates)),
+                "rates": rates,
+            }
+        out[case_name] = res
+    return out
+
+
+def cpu_table(raw: dict) -> str:
+    rows = []
+    for case_name, res in raw.items():
+        ref = res["jcor detect_blobs (weighted centroid)"]["images_per_cpu_s"]
+        for name, m in res.items():
+            rows.append(
+                [
+                    case_name,
+                    name,
+                    f"{m['images_per_cpu_s']:,.0f} ± {m['spread']:,.0f}",
+                    fmt_ratio(ref / m["images_per_cpu_s"]),
+                ]
+            )
+    return markdown_table(["case", "method", "images per CPU-second", "jcor ÷ this"], rows)
 
 
 def accuracy_by_size(n_images: int, n_markers: int, seed: int = 11) -> list[dict]:
@@ -88,10 +138,12 @@ def run(
     load_before = os.getloadavg()
     with one_cv2_thread():
         detect = bench_detect_peers.run(n_images, n_markers, repeats)
+        cpu = cpu_rates(n_images, n_markers, repeats)
         accuracy = accuracy_by_size(max(2, n_images // 10), n_markers)
     chain = bench_chain.run(n_frames, chain_repeats) if pipeline else None
     return {
         "detect": detect,
+        "detect_cpu_time": cpu,
         "accuracy": accuracy,
         "chain": chain,
         "load_average": {"before": list(load_before), "after": list(os.getloadavg())},
@@ -186,6 +238,10 @@ def main(argv=None) -> int:
         "4-12 px diameter (uniform) at random subpixel centres; one thread each. Images/s: "
         f"median of {args.repeats} runs ± half the range. SimpleBlobDetector settings: "
         "`benchmarks/bench_detect_peers.py`.\n\n" + bench_detect_peers.table(raw["detect"]),
+        "The same images, timed in CPU time of the detecting thread (`time.thread_time`, "
+        "median ± half the range): on this shared machine the wall-clock rate above also "
+        "counts the time spent waiting for a core; this one does not (the targets above are "
+        "judged on wall-clock).\n\n" + cpu_table(raw["detect_cpu_time"]),
         "### Centroid accuracy by disc size (noise-free, weighted centroid)\n\n"
         + accuracy_table(raw["accuracy"]),
     ]
