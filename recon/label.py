@@ -711,6 +711,23 @@ def label_tracks(
             tracks, k, m, track_label, opt.max_overlap_frames
         )
 
+    def displace(k: int, m: int) -> None:
+        """Give ``m`` to track ``k`` when the tracks holding it that overlap ``k`` are shorter
+        fragments within ``k``'s span (e.g. a partly hidden marker's blob that the tracker
+        followed for a few frames while the marker's own track began): they lose it."""
+        same = np.nonzero(track_label == m)[0]
+        s0, e0 = tracks.start[k], tracks.stop[k]
+        hit = same[(tracks.stop[same] > s0) & (tracks.start[same] < e0)]
+        inside = (tracks.start[hit] >= s0) & (tracks.stop[hit] <= e0)
+        shorter = (tracks.stop[hit] - tracks.start[hit]) < (e0 - s0)
+        at_key = tracks.point_index[key, hit] >= 0
+        if len(hit) and np.all(inside & shorter & ~at_key):
+            for j in hit:
+                banned.add((int(j), m))
+                track_label[j] = -1
+            if may_take(k, m):
+                track_label[k] = m
+
     def sweep() -> None:
         """Forward, then backward, labelling tracks as they appear."""
         attempts = np.zeros(K, dtype=np.int64)
@@ -742,6 +759,8 @@ def label_tracks(
                 choice = m if g < 0 else (g if m < 0 or m == g else -1)
                 if choice >= 0 and may_take(k, choice):
                     track_label[k] = choice
+                elif choice >= 0 and (k, choice) not in banned:
+                    displace(k, choice)
 
     sweep()
     out = _assemble(tracks, frames, markerset, track_label, opt)

@@ -173,3 +173,75 @@ def test_dropouts_and_strays_over_a_long_trial(rng):
     assert np.isfinite(err).sum() == n_true
     assert (err > 1e-6).sum() <= 2  # (almost) never a wrong label
     assert np.isfinite(err).sum() >= 0.97 * 0.97 * 600 * 7  # (almost) every true point labelled
+
+
+def _skin_frames(ms, rng, T=480):
+    """Flexion cycles to 90° where skin hides TIP2 (beyond 50°) and DIP2 (beyond 65°) for
+    tens of frames; in the 12° before hiding a marker is partly hidden and seen as one or two
+    small two-view fragments ~2 mm off (as blobs cut by a finger's skin), and now and then a
+    small fragment appears beside PIP2 (so its track breaks and restarts while the fragment
+    is still tracked)."""
+    tip, dip, pip = (ms.index(n) for n in ("TIP2", "DIP2", "PIP2"))
+    R0 = random_rotation(rng)
+    frames, truth, real = [], [], []
+    for t in range(T):
+        f = 45 * (1 - np.cos(2 * np.pi * t / 160))
+        X = posed_hand(
+            ms,
+            flex_deg=(f, f, 0.7 * f),
+            rotation=R0,
+            marker_offset_mm=8.0,
+            translation=[20 * np.sin(t / 100), 0, 0],
+        )
+        truth.append(X)
+        pts, diam, views = [], [], []
+        seen = np.zeros(len(ms), bool)
+        for m in range(len(ms)):
+            hide_at = {tip: 50.0, dip: 65.0}.get(m)
+            if hide_at is not None and f > hide_at:
+                continue
+            if hide_at is not None and f > hide_at - 12:
+                for _ in range(int(rng.integers(1, 3))):
+                    d = rng.normal(size=3)
+                    pts.append(X[m] + d * rng.uniform(1.5, 3.0) / np.linalg.norm(d))
+                    diam.append(rng.uniform(1.5, 4.4))
+                    views.append(2)
+                continue
+            seen[m] = True
+            pts.append(X[m])
+            diam.append(ms.diameters_mm[m])
+            views.append(int(rng.integers(2, 5)) if m in (tip, dip, pip) else 4)
+        if 30 < f < 60 and rng.random() < 0.3:
+            d = rng.normal(size=3)
+            pts.append(X[pip] + 2.0 * d / np.linalg.norm(d))
+            diam.append(3.0)
+            views.append(2)
+        pts = np.array(pts)
+        perm = rng.permutation(len(pts))
+        blob = np.zeros((len(pts), 4), int)
+        for i, v in enumerate(np.array(views)[perm]):
+            blob[i, v:] = -1
+        frames.append(FramePoints(pts[perm], np.zeros(len(pts)), blob, np.array(diam)[perm]))
+        real.append(seen)
+    return frames, np.array(truth), np.array(real)
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_skin_occlusion_partial_fragments_never_take_a_finger_label(seed):
+    """Issue 6's skinned capture, without rendering: finger markers vanish behind the skin
+    for tens of frames and come back, partly hidden markers show as small fragments ~2 mm
+    off. Before the fix up to 85 % of TIP2's and 11 % of DIP2's labelled samples were such
+    fragments or a neighbour, and PIP2 lost its label for half the trial (seed 2). Now every
+    labelled sample is the true marker, and every frame where a marker is seen whole is
+    labelled."""
+    ms = default_markerset()
+    rng = np.random.default_rng(seed)
+    frames, truth, real = _skin_frames(ms, rng)
+    lab = label_tracks(link_tracks(frames, TrackOptions(gate_mm=8.0)), frames, ms)
+    err = np.linalg.norm(lab.positions - truth, axis=-1)
+    labelled = np.isfinite(err)
+    assert np.all(err[labelled] < 1e-9), "a fragment or a neighbour took a label"
+    assert not labelled[~real].any()
+    coverage = labelled.sum(axis=0) / real.sum(axis=0)
+    assert coverage.min() >= 0.99, dict(zip(ms.markers, coverage.round(3), strict=True))
+    assert lab.partial_points > 0  # fragments were met (and left out), not avoided
