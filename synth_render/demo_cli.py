@@ -33,6 +33,12 @@ def run(args: argparse.Namespace) -> int:
         "jcor demo: rendering a four-camera capture, calibrating from its wand images, "
         f"reconstructing {args.trials} trials and estimating their joint centres"
     )
-    return run_and_report(
+    code = run_and_report(
         scene, "built-in demo scene (synth_render/scenes/demo.toml)", args.output, args
     )
+    print(
+        "The targets are issue 6's, set for the default 1280×1024 validation scene; the demo's "
+        "640×512 images give a coarser rig. For the full check run: jcor validate "
+        "synth_render/scenes/default.toml -o val/"
+    )
+    return code
