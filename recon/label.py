@@ -90,6 +90,10 @@ class LabelOptions:
         which shifts the blob centroid by millimetres): it takes no label, and a labelled
         sample that small is left out (a gap the spline fills or the summary reports).
         0 disables the check; points without a diameter estimate are always kept.
+    min_diameter_ratio_two_views : float
+        The same for a point seen by two cameras only: its diameter is the mean of two
+        blobs, so one half-hidden blob lowers it less, and two views cannot outvote a
+        shifted centroid (default 0.85).
     max_overlap_frames : int
         A track may take the label of a track it overlaps by at most this many frames at
         the ends (a marker whose track restarts while a fragment of it is still tracked);
@@ -97,7 +101,10 @@ class LabelOptions:
     chain_tol_mm : float
         Slack of the chain check: a finger sample whose distance to another marker of its
         finger leaves that distance's range over the trial (2nd–98th percentile of the
-        reliable samples) by more than this is left out.
+        reliable samples) by more than this is not taken when labelling.
+    chain_check_tol_mm : float
+        The same slack for the final per-frame check of the labelled samples (looser: the
+        learned ranges cover only the flexion seen with the whole finger in view).
     """
 
     scale_range: tuple[float, float] = (0.8, 1.25)
@@ -114,17 +121,18 @@ class LabelOptions:
     reid_gate_per_frame_mm: float = 1.0
     ambiguity: float = 4.0
     min_diameter_ratio: float = 0.8
+    min_diameter_ratio_two_views: float = 0.85
     max_overlap_frames: int = 10
     chain_tol_mm: float = 2.5
+    chain_check_tol_mm: float = 5.0
 
     def __post_init__(self) -> None:
         lo, hi = self.scale_range
         if not 0 < lo <= 1 <= hi:
             raise ValueError(f"scale_range: need 0 < lo ≤ 1 ≤ hi, got {self.scale_range}")
-        if not 0 <= self.min_diameter_ratio < 1:
-            raise ValueError(
-                f"min_diameter_ratio: need 0 ≤ ratio < 1, got {self.min_diameter_ratio}"
-            )
+        for name in ("min_diameter_ratio", "min_diameter_ratio_two_views"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"{name}: need 0 ≤ ratio < 1, got {getattr(self, name)}")
 
 
 def similarity_fit(src, dst, scale_range=(0.8, 1.25)):
@@ -471,7 +479,7 @@ class Labelling:
         (diameter below ``LabelOptions.min_diameter_ratio`` × the marker's).
     refuted_points : int
         Labelled finger samples left out because their distances to the other markers of
-        their finger broke the ranges learned from the trial (``LabelOptions.chain_tol_mm``).
+        their finger broke the ranges learned from the trial (``LabelOptions.chain_check_tol_mm``).
     """
 
     track_label: np.ndarray
@@ -776,7 +784,7 @@ def label_tracks(
                 track_label[k] = -1
         sweep()
         out = _assemble(tracks, frames, markerset, track_label, opt)
-    refuted = _chain_check(out.positions, ranges, markerset, opt.chain_tol_mm)
+    refuted = _chain_check(out.positions, ranges, markerset, opt.chain_check_tol_mm)
     # A track refuted in most of its frames loses its label; the sweep runs again without it.
     redo = False
     for k in np.nonzero(track_label >= 0)[0]:
@@ -789,7 +797,7 @@ def label_tracks(
     if redo:
         sweep()
         out = _assemble(tracks, frames, markerset, track_label, opt)
-        refuted = _chain_check(out.positions, ranges, markerset, opt.chain_tol_mm)
+        refuted = _chain_check(out.positions, ranges, markerset, opt.chain_check_tol_mm)
     positions, residual, views = out.positions, out.residual, out.views
     positions[refuted] = np.nan
     residual[refuted] = np.nan
@@ -839,7 +847,10 @@ def _assemble(tracks: Tracks, frames, markerset: MarkerSet, track_label, opt) ->
         for t in rows:
             i = tracks.point_index[t, k]
             d = frames[t].diameter_mm[i]
-            if np.isfinite(d) and d < opt.min_diameter_ratio * markerset.diameters_mm[m]:
+            ratio = opt.min_diameter_ratio
+            if (frames[t].blob_index[i] >= 0).sum() <= 2:
+                ratio = opt.min_diameter_ratio_two_views
+            if np.isfinite(d) and d < ratio * markerset.diameters_mm[m]:
                 partial += 1
                 continue
             positions[t, m] = frames[t].points[i]
