@@ -105,6 +105,10 @@ class LabelOptions:
     chain_check_tol_mm : float
         The same slack for the final per-frame check of the labelled samples (looser: the
         learned ranges cover only the flexion seen with the whole finger in view).
+    min_two_view_track_frames : int
+        A finger marker's track shorter than this whose points all have two views is left
+        out (likely a ghost: two rays of different markers meeting where the marker could
+        be).
     """
 
     scale_range: tuple[float, float] = (0.8, 1.25)
@@ -125,6 +129,7 @@ class LabelOptions:
     max_overlap_frames: int = 10
     chain_tol_mm: float = 2.5
     chain_check_tol_mm: float = 5.0
+    min_two_view_track_frames: int = 3
 
     def __post_init__(self) -> None:
         lo, hi = self.scale_range
@@ -479,7 +484,8 @@ class Labelling:
         (diameter below ``LabelOptions.min_diameter_ratio`` × the marker's).
     refuted_points : int
         Labelled finger samples left out because their distances to the other markers of
-        their finger broke the ranges learned from the trial (``LabelOptions.chain_check_tol_mm``).
+        their finger broke the ranges learned from the trial (``LabelOptions.chain_check_tol_mm``),
+        or because they were short two-view tracks (likely ghosts).
     """
 
     track_label: np.ndarray
@@ -798,6 +804,23 @@ def label_tracks(
         sweep()
         out = _assemble(tracks, frames, markerset, track_label, opt)
         refuted = _chain_check(out.positions, ranges, markerset, opt.chain_check_tol_mm)
+    # A finger label on a track of one or two frames seen by two cameras only is likely a
+    # ghost (two rays of different markers that happen to meet where the marker could be).
+    hand = set(markerset.hand_indices.tolist())
+    length = tracks.stop - tracks.start
+    ghosts = 0
+    for k in np.nonzero((track_label >= 0) & (length < opt.min_two_view_track_frames))[0]:
+        m = int(track_label[k])
+        rows = np.nonzero(tracks.point_index[:, k] >= 0)[0]
+        if m in hand:
+            continue
+        nv = [(frames[t].blob_index[tracks.point_index[t, k]] >= 0).sum() for t in rows]
+        if max(nv) <= 2:
+            own = out.owner[:, m] == k
+            ghosts += int(own.sum())
+            out.positions[own, m] = np.nan
+            out.residual[own, m] = np.nan
+            out.views[own, m] = 0
     positions, residual, views = out.positions, out.residual, out.views
     positions[refuted] = np.nan
     residual[refuted] = np.nan
@@ -813,7 +836,7 @@ def label_tracks(
         unlabelled,
         never,
         partial,
-        int(refuted.sum()),
+        int(refuted.sum()) + ghosts,
     )
 
 
