@@ -105,12 +105,13 @@ def test_matches_pycolmap_estimate_triangulation(rng):
     assert (e_ours**2).sum() <= (e_theirs**2).sum() + 1e-9
 
 
-def test_dlt_eigen_solve_equals_svd(rng):
+@pytest.mark.parametrize("n", [40, 100])
+def test_dlt_eigen_solve_equals_svd(rng, n):
     """The 4×4 eigen-solve of AᵀA gives the SVD's null vector (same preconditioning)."""
     rig = four_camera_rig()
     geo = ViewGeometry.from_cameras(rig)
-    X = rng.uniform(-80, 80, (100, 3))
-    xy = _normalised(rig, project_all(rig, X) + rng.normal(0, 0.3, (4, 100, 2)))
+    X = rng.uniform(-80, 80, (n, 3))
+    xy = _normalised(rig, project_all(rig, X) + rng.normal(0, 0.3, (4, n, 2)))
     xy[0, :30] = np.nan
     xy[1, :10] = np.nan  # 10 points in two views, 20 in three
     P = geo.cam_from_world
@@ -120,26 +121,27 @@ def test_dlt_eigen_solve_equals_svd(rng):
     T = np.eye(4)
     T[:3, :3] *= scale
     T[:3, 3] = c0
-    ref = np.empty((100, 3))
-    for n in range(100):
+    ref = np.empty((n, 3))
+    for k in range(n):
         rows = []
         for c in range(4):
-            if np.isfinite(xy[c, n]).all():
+            if np.isfinite(xy[c, k]).all():
                 Pn = P[c] @ T
                 for r in range(2):
-                    a = xy[c, n, r] * Pn[2] - Pn[r]
+                    a = xy[c, k, r] * Pn[2] - Pn[r]
                     rows.append(a / np.linalg.norm(a))
         v = np.linalg.svd(np.array(rows))[2][-1]
-        ref[n] = v[:3] / v[3] * scale + c0
+        ref[k] = v[:3] / v[3] * scale + c0
     np.testing.assert_allclose(triangulate_dlt(P, xy), ref, rtol=0, atol=1e-7)
 
 
-def test_refinement_stops_on_convergence(rng):
+@pytest.mark.parametrize("n", [30, 300])
+def test_refinement_stops_on_convergence(rng, n):
     rig = four_camera_rig()
     geo = ViewGeometry.from_cameras(rig)
-    X = rng.uniform(-80, 80, (300, 3))
-    xy = _normalised(rig, project_all(rig, X) + rng.normal(0, 0.2, (4, 300, 2)))
-    xy[2, :100] = np.nan
+    X = rng.uniform(-80, 80, (n, 3))
+    xy = _normalised(rig, project_all(rig, X) + rng.normal(0, 0.2, (4, n, 2)))
+    xy[2, : n // 3] = np.nan
     X0 = triangulate_dlt(geo.cam_from_world, xy)
     X1, r1 = refine_points(geo.cam_from_world, geo.focal_px, xy, X0)
     X50, r50 = refine_points(geo.cam_from_world, geo.focal_px, xy, X0, iterations=50, step_tol_mm=0)
