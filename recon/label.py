@@ -15,6 +15,13 @@ Per frame, :func:`label_frame` fits the marker set to the frame's points:
 Over a trial, :func:`label_tracks` labels a key frame where all markers are seen (or uses the
 user's labelled frame), carries labels along the tracks, and labels every track that starts
 later (a marker reappearing after a gap) by fitting with the already labelled markers fixed.
+Then it learns the trial's finger geometry (the range of every distance between two markers
+of one finger, over the frames where they and the markers between them are seen reliably)
+and labels the fingers again under it, so a neighbour's point, a ghost, or a tip whose middle
+markers are hidden cannot take a label that breaks a distance. Points much smaller than a
+marker (a blob partly hidden by skin or another marker, whose centroid is millimetres off)
+take no label, and short two-view finger tracks (likely ghosts) are left out: a gap, which
+gap filling fills or the summary reports, is preferred to a wrong point.
 
 Shapes: ``(N, 3)`` points of one frame, ``(T, M, 3)`` labelled marker positions.
 """
@@ -138,6 +145,12 @@ class LabelOptions:
         for name in ("min_diameter_ratio", "min_diameter_ratio_two_views"):
             if not 0 <= getattr(self, name) < 1:
                 raise ValueError(f"{name}: need 0 ≤ ratio < 1, got {getattr(self, name)}")
+        for name in ("chain_tol_mm", "chain_check_tol_mm"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}: must be ≥ 0 mm, got {getattr(self, name)}")
+        for name in ("max_overlap_frames", "retry_every_frames", "min_two_view_track_frames"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: must be ≥ 0, got {getattr(self, name)}")
 
 
 def similarity_fit(src, dst, scale_range=(0.8, 1.25)):
@@ -840,7 +853,7 @@ def label_tracks(
     )
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Assembled:
     positions: np.ndarray  # (T, M, 3)
     residual: np.ndarray  # (T, M)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recon.label import LabelError, label_frame, label_tracks, similarity_fit
+from recon.label import LabelError, LabelOptions, label_frame, label_tracks, similarity_fit
 from recon.markerset import builtin_markerset, default_markerset
 from recon.match import FramePoints
 from recon.track import TrackOptions, link_tracks
@@ -245,3 +245,12 @@ def test_skin_occlusion_partial_fragments_never_take_a_finger_label(seed):
     coverage = labelled.sum(axis=0) / real.sum(axis=0)
     assert coverage.min() >= 0.99, dict(zip(ms.markers, coverage.round(3), strict=True))
     assert lab.partial_points > 0  # fragments were met (and left out), not avoided
+
+
+def test_label_options_reject_bad_values():
+    with pytest.raises(ValueError, match="min_diameter_ratio_two_views"):
+        LabelOptions(min_diameter_ratio_two_views=1.2)
+    with pytest.raises(ValueError, match="chain_tol_mm"):
+        LabelOptions(chain_tol_mm=-1.0)
+    with pytest.raises(ValueError, match="max_overlap_frames"):
+        LabelOptions(max_overlap_frames=-1)
