@@ -748,8 +748,12 @@ def label_tracks(
         inside = (tracks.start[hit] >= s0) & (tracks.stop[hit] <= e0)
         shorter = (tracks.stop[hit] - tracks.start[hit]) < (e0 - s0)
         at_key = tracks.point_index[key, hit] >= 0
-        if len(hit) and np.all(inside & shorter & ~at_key):
-            for j in hit:
+        lose = inside & shorter & ~at_key
+        shared = np.minimum(e0, tracks.stop[hit]) - np.maximum(s0, tracks.start[hit])
+        contains = (tracks.start[hit] <= s0) & (tracks.stop[hit] >= e0)
+        end_overlap = (shared <= opt.max_overlap_frames) & ~contains
+        if lose.any() and np.all(lose | end_overlap):
+            for j in hit[lose]:
                 banned.add((int(j), m))
                 track_label[j] = -1
             if may_take(k, m):
