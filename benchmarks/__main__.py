@@ -119,6 +119,8 @@ def collect_targets() -> list[dict]:
     est = _load("bench_estimate")
     if est:
         for case, m in est["models"].items():
+            if m["target_met"] is None:  # an informational baseline, not a target
+                continue
             ms = sorted(m["jcor_ms"])[len(m["jcor_ms"]) // 2]
             rows.append(
                 _row(

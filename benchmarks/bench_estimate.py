@@ -108,18 +108,25 @@ def main(argv=None) -> int:
     markers = trial_markers(args.frames, rng)
     truth = np.r_[FingerGeometry().d_mm, FingerGeometry().L_mm]
     rows, raw = [], {"machine": machine_info(), "frames": args.frames, "models": {}}
+    # (model, baseline, function, which targets the row is judged on). The baseline is
+    # the paper's way (first row); the FD rows on jcor's own cost isolate what the analytic
+    # gradient alone buys (bounded by ~7 cost evaluations per FD gradient), for information.
     cases = [
-        ("paper", "scipy SLSQP + FD, eq 12 in the cost (the paper's way)", paper_way),
-        ("paper", "scipy SLSQP + FD, jcor's cost", scipy_fd),
-        ("consistent", "scipy SLSQP + FD, jcor's cost", scipy_fd),
+        ("paper", "scipy SLSQP + FD, eq 12 in the cost (the paper's way)", paper_way, "both"),
+        ("paper", "scipy SLSQP + FD, jcor's cost", scipy_fd, "none"),
+        ("consistent", "scipy SLSQP + FD, jcor's cost", scipy_fd, "time"),
     ]
-    for model, baseline_name, baseline in cases:
+    for model, baseline_name, baseline, judged in cases:
         jcor_nlopt(markers, model)  # warm-up (imports, caches)
         t_j, (x_j, n_j) = timed(jcor_nlopt, markers, model, repeats=args.repeats)
         t_s, (x_s, n_s) = timed(baseline, markers, model, repeats=max(3, args.repeats // 2))
         med_j, med_s = np.median(t_j), np.median(t_s)
         ratio = med_s / med_j
-        met = ratio >= TARGET_SPEEDUP and med_j < TARGET_MS
+        met = {
+            "both": ratio >= TARGET_SPEEDUP and med_j < TARGET_MS,
+            "time": med_j < TARGET_MS,
+            "none": None,
+        }[judged]
         agree = float(np.abs(x_j - x_s).max())
         err = float(np.abs(x_j - truth).max())
         rows.append(
@@ -133,7 +140,8 @@ def main(argv=None) -> int:
                 f"{ratio:.1f}×",
                 f"{agree:.1e}",
                 f"{err:.3f}",
-                "met" if met else "missed",
+                {True: "met", False: "missed", None: "(information)"}[met]
+                + (" (< 20 ms only)" if judged == "time" else ""),
             ]
         )
         raw["models"][f"{model}: {baseline_name}"] = {
@@ -144,7 +152,7 @@ def main(argv=None) -> int:
             "speedup": ratio,
             "max_abs_difference_mm": agree,
             "max_abs_error_vs_truth_mm": err,
-            "target_met": bool(met),
+            "target_met": met,
         }
     header = [
         "model",
