@@ -392,8 +392,17 @@ def _label_chain(
         (chain[k], chain[k + 1], scale * np.linalg.norm(tmpl[chain[k + 1]] - tmpl[chain[k]]))
         for k in range(len(chain) - 1)
     ]
+    # Neighbours get the looser slack: their distance changes most with flexion, and the
+    # learned range covers only the flexion seen with the whole finger in view; their
+    # template link check below still applies.
+    pos = {int(m): k for k, m in enumerate(chain)}
     pairs = [
-        (a, b, *ranges[(a, b)])
+        (
+            a,
+            b,
+            *ranges[(a, b)],
+            opt.chain_check_tol_mm if pos[b] - pos[a] == 1 else opt.chain_tol_mm,
+        )
         for a, b in itertools.combinations(chain, 2)
         if ranges and (a, b) in ranges
     ]
@@ -415,10 +424,10 @@ def _label_chain(
                     bad = True
                     break
                 cost += (err / opt.link_sigma_mm) ** 2
-        for a, b, lo, hi in pairs:
+        for a, b, lo, hi, tol in pairs:
             if a in assign and b in assign:
                 dist = np.linalg.norm(P[assign[a]] - P[assign[b]])
-                if dist < lo - opt.chain_tol_mm or dist > hi + opt.chain_tol_mm:
+                if dist < lo - tol or dist > hi + tol:
                     bad = True
                     break
         if bad:
