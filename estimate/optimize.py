@@ -198,10 +198,10 @@ def fit_link_model(markers, options: SolverOptions | None = None) -> FitResult:
     except (RuntimeError, ValueError) as exc:
         x = best["x"]
         converged, message = False, f"nlopt failed: {exc}"
-    if best["f"] < link_cost(x, links)[0]:
-        x = best["x"]
-    ev = links(x[:3])
     cost = link_cost(x, links)[0]
+    if best["f"] < cost:  # SLSQP may return its last iterate rather than its best one
+        x, cost = best["x"], best["f"]
+    ev = links(x[:3])
     at_upper = np.isclose(x, hi, rtol=0, atol=1e-6)
     return FitResult(
         d_mm=x[:3].copy(),
