@@ -94,13 +94,14 @@ class LabelOptions:
     min_diameter_ratio : float
         A point whose estimated diameter is below this fraction of the smallest marker
         diameter is a partly hidden marker (skin or another marker covers part of its disc,
-        which shifts the blob centroid by millimetres): it takes no label, and a labelled
-        sample that small is left out (a gap the spline fills or the summary reports).
-        0 disables the check; points without a diameter estimate are always kept.
+        which shifts the blob centroid by up to millimetres): it takes no label. A labelled
+        sample below this fraction of its marker's median diameter over the trial is left
+        out (a gap the spline fills or the summary reports). 0 disables the check; points
+        without a diameter estimate are always kept.
     min_diameter_ratio_two_views : float
         The same for a point seen by two cameras only: its diameter is the mean of two
         blobs, so one half-hidden blob lowers it less, and two views cannot outvote a
-        shifted centroid (default 0.85).
+        shifted centroid.
     max_overlap_frames : int
         A track may take the label of a track it overlaps by at most this many frames at
         the ends (a marker whose track restarts while a fragment of it is still tracked);
@@ -131,8 +132,8 @@ class LabelOptions:
     reid_gate_mm: float = 4.0
     reid_gate_per_frame_mm: float = 1.0
     ambiguity: float = 4.0
-    min_diameter_ratio: float = 0.8
-    min_diameter_ratio_two_views: float = 0.85
+    min_diameter_ratio: float = 0.85
+    min_diameter_ratio_two_views: float = 0.9
     max_overlap_frames: int = 10
     chain_tol_mm: float = 2.5
     chain_check_tol_mm: float = 5.0
@@ -804,6 +805,7 @@ def label_tracks(
 
     sweep()
     out = _assemble(tracks, frames, markerset, track_label, opt)
+    ref_diameter = _reference_diameters(out, markerset)
     # Learn this trial's finger geometry (the distances between the markers of each finger
     # over the reliable samples), then label the fingers again under it: a wrong label (a
     # neighbour's point, a ghost, a tip whose middle markers are hidden) breaks a distance.
@@ -815,7 +817,7 @@ def label_tracks(
             if track_label[k] >= 0 and track_label[k] not in hand and not at_key[k]:
                 track_label[k] = -1
         sweep()
-        out = _assemble(tracks, frames, markerset, track_label, opt)
+        out = _assemble(tracks, frames, markerset, track_label, opt, ref_diameter)
     refuted = _chain_check(out.positions, ranges, markerset, opt.chain_check_tol_mm)
     # A track refuted in most of its frames loses its label; the sweep runs again without it.
     redo = False
@@ -828,7 +830,7 @@ def label_tracks(
             redo = True
     if redo:
         sweep()
-        out = _assemble(tracks, frames, markerset, track_label, opt)
+        out = _assemble(tracks, frames, markerset, track_label, opt, ref_diameter)
         refuted = _chain_check(out.positions, ranges, markerset, opt.chain_check_tol_mm)
     # A finger label on a track of one or two frames seen by two cameras only is likely a
     # ghost (two rays of different markers that happen to meet where the marker could be).
@@ -877,9 +879,13 @@ class _Assembled:
     partial: int
 
 
-def _assemble(tracks: Tracks, frames, markerset: MarkerSet, track_label, opt) -> _Assembled:
-    """The labelled samples per frame and marker, without partly hidden markers and without
-    frames where one marker has two tracks."""
+def _assemble(
+    tracks: Tracks, frames, markerset: MarkerSet, track_label, opt, ref_diameter=None
+) -> _Assembled:
+    """The labelled samples per frame and marker, without partly hidden markers (diameter
+    below the ratio × ``ref_diameter`` (M,), default the marker set's) and without frames
+    where one marker has two tracks."""
+    ref = markerset.diameters_mm if ref_diameter is None else ref_diameter
     T, K, M = tracks.n_frames, tracks.n_tracks, len(markerset)
     positions = np.full((T, M, 3), np.nan)
     residual = np.full((T, M), np.nan)
@@ -899,7 +905,7 @@ def _assemble(tracks: Tracks, frames, markerset: MarkerSet, track_label, opt) ->
             ratio = opt.min_diameter_ratio
             if (frames[t].blob_index[i] >= 0).sum() <= 2:
                 ratio = opt.min_diameter_ratio_two_views
-            if np.isfinite(d) and d < ratio * markerset.diameters_mm[m]:
+            if np.isfinite(d) and d < ratio * ref[m]:
                 partial += 1
                 continue
             positions[t, m] = frames[t].points[i]
@@ -919,6 +925,20 @@ def _assemble(tracks: Tracks, frames, markerset: MarkerSet, track_label, opt) ->
     views[double] = 0
     owner[double] = -1
     return _Assembled(positions, residual, views, diameter, owner, unlabelled, partial)
+
+
+def _reference_diameters(out: _Assembled, markerset: MarkerSet) -> np.ndarray:
+    """(M,) mm: each marker's median estimated diameter over its samples with ≥ 3 views (the
+    blob-size estimate of a whole marker in this capture, which lighting and thresholds bias
+    a little), within 20 % of the marker set's; the marker set's where fewer than 20."""
+    nominal = markerset.diameters_mm
+    out_d = nominal.astype(float).copy()
+    for m in range(len(nominal)):
+        d = out.diameter[(out.views[:, m] >= 3), m]
+        d = d[np.isfinite(d)]
+        if len(d) >= 20:
+            out_d[m] = np.clip(np.median(d), 0.8 * nominal[m], 1.2 * nominal[m])
+    return out_d
 
 
 def _chain_pairs(markerset: MarkerSet) -> list[tuple[int, int]]:
