@@ -73,6 +73,9 @@ class ValidationOptions:
     refine_intrinsics : bool
         Let the wand bundle adjustment refine focal length and distortion. Off by default:
         with a wand waved through a small volume, focal length and depth trade off.
+    centroid_fit : str
+        The trials' blob centroid (``recon.detect.CentroidFit``): ``weighted`` (default, best
+        for whole markers) or ``circle`` / ``ellipse`` (robust to markers the skin half hides).
     progress : bool
     targets : Targets
     """
@@ -81,6 +84,7 @@ class ValidationOptions:
     calibration: str = "wand"
     fix_k3: bool = True
     refine_intrinsics: bool = False
+    centroid_fit: str = "weighted"
     progress: bool = False
     targets: Targets = field(default_factory=Targets)
 
@@ -210,6 +214,7 @@ def run_validation(
     from calib.rigfile import read_rig, write_rig
     from estimate.optimize import SolverOptions
     from estimate.trial import EstimateOptions, estimate_trial, prepare_finger
+    from recon.detect import CentroidFit, DetectOptions
     from recon.formats import read_trajectory, write_trajectory
     from recon.markerset import builtin_markerset
     from recon.pipeline import ReconOptions, reconstruct
@@ -263,7 +268,10 @@ def run_validation(
 
         t0 = time.perf_counter()
         try:
-            rec = reconstruct(cap.trial, calib.rig, markerset, ReconOptions(progress=opts.progress))
+            detect = DetectOptions(fit=CentroidFit(opts.centroid_fit))
+            rec = reconstruct(
+                cap.trial, calib.rig, markerset, ReconOptions(detect=detect, progress=opts.progress)
+            )
         except JcorError as exc:
             raise JcorError(f"validate: reconstruction of {name} failed: {exc}") from exc
         write_trajectory(out / "trials" / f"{name}.c3d", rec.trajectory)

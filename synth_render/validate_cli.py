@@ -20,6 +20,13 @@ def add_common(parser: argparse.ArgumentParser, *, trials: int) -> None:
         default="wand",
         help="wand: board intrinsics, then the wand (default); board: board only",
     )
+    parser.add_argument(
+        "--centroid-fit",
+        choices=("weighted", "circle", "ellipse"),
+        default="weighted",
+        help="blob centroid for the trials: weighted (default, whole markers) "
+        "or circle/ellipse (robust to markers the skin half hides)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -55,7 +62,10 @@ def run_and_report(scene, source: str, out: Path, args) -> int:
     from synth_render.validation_report import write_report
 
     options = ValidationOptions(
-        n_trials=args.trials, calibration=args.calibration, progress=not args.no_progress
+        n_trials=args.trials,
+        calibration=args.calibration,
+        centroid_fit=args.centroid_fit,
+        progress=not args.no_progress,
     )
     validation = run_validation(scene, out, options, scene_source=source)
     written = write_report(validation)
