@@ -123,8 +123,8 @@ def main(argv=None) -> int:
         med_j, med_s = np.median(t_j), np.median(t_s)
         ratio = med_s / med_j
         met = {
-            "both": ratio >= TARGET_SPEEDUP and med_j < TARGET_MS,
-            "time": med_j < TARGET_MS,
+            "both": bool(ratio >= TARGET_SPEEDUP and med_j < TARGET_MS),
+            "time": bool(med_j < TARGET_MS),
             "none": None,
         }[judged]
         agree = float(np.abs(x_j - x_s).max())
