@@ -30,6 +30,10 @@ import numpy as np
 from estimate.directions import AXIS_PROXIMAL, bisector_direction, marker_links, unit
 from jcor.shapes import check_shape
 
+# The consistent model's per-frame equations are solved to this residual (mm): far below any
+# measurement, and tight enough that finite differences of the cost see no solver noise.
+NEWTON_TOL_MM = 1e-12
+
 
 class LinkModel(StrEnum):
     """Which model places the joint centres (see the module docstring)."""
@@ -194,7 +198,9 @@ def _consistent_centres(M, d, reference, start):
 
     Returns centres (4, 2, T), dC/dd (4, 2, 3, T), iterations and the largest residual. The
     converged linearisation gives the implicit derivative ``dC/dd = −(∂G/∂C)⁻¹ ∂G/∂d`` with
-    ``∂G_i/∂|d_i| = u_i``.
+    ``∂G_i/∂|d_i| = u_i``. At least one Newton step is taken even from a start that already
+    meets the tolerance: from there it lands at rounding level, so the cost is a smooth
+    function of d (finite differences of it agree with the analytic gradient).
     """
     C = start.copy()
     iterations = 0
@@ -202,7 +208,8 @@ def _consistent_centres(M, d, reference, start):
         lin = _ConsistentLinearisation(C, reference)
         G = C[1:] + d[:, None, None] * lin.u - M[1:]
         resid = float(np.abs(G).max())
-        if resid < 1e-10 or iterations == 40 or not np.isfinite(resid):
+        done = resid < NEWTON_TOL_MM and iterations >= 1
+        if done or iterations == 40 or not np.isfinite(resid):
             break
         C[1:] -= lin.solve(d, G)
         iterations += 1
@@ -218,9 +225,10 @@ def _consistent_centres(M, d, reference, start):
 class LinkFunction:
     """``d ↦ LinkEvaluation`` for one trial's markers, with the d-independent work done once.
 
-    The ``paper`` directions are computed once; the ``consistent`` model's Newton solve starts
-    from the previous call's centres (the optimiser moves d in small steps), and falls back to
-    the ``paper`` centres when that start fails to converge.
+    The ``paper`` directions are computed once. The ``consistent`` model's Newton solve starts
+    from the previous call's centres moved by their derivative, ``C + dC/dd · Δd``: the
+    optimiser moves d in small steps, so this first-order guess is already close. It falls
+    back to the ``paper`` centres when that start fails to converge.
 
     Parameters
     ----------
@@ -242,7 +250,7 @@ class LinkFunction:
         self._paper_dC = np.zeros((4, 2, 3, T))
         for k in range(3):
             self._paper_dC[k + 1, :, k] = -self._paper_u[k]
-        self._last: np.ndarray | None = None
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # d, C, dC/dd
 
     def _paper_centres(self, d: np.ndarray) -> np.ndarray:
         C = self._M.copy()
@@ -255,12 +263,16 @@ class LinkFunction:
         if self.model is LinkModel.PAPER:
             C, dC = self._paper_centres(dv), self._paper_dC
         else:
-            start = self._last if self._last is not None else self._paper_centres(dv)
+            if self._last is not None:
+                d0, C0, dC0 = self._last
+                start = C0 + np.einsum("xykt,k->xyt", dC0, dv - d0)
+            else:
+                start = self._paper_centres(dv)
             C, dC, its, resid = _consistent_centres(self._M, dv, self.mcp_reference, start)
-            if not resid < 1e-10 and self._last is not None:
+            if not resid < NEWTON_TOL_MM and self._last is not None:
                 self._last = None
                 return self._evaluate(dv)
-            self._last = C
+            self._last = (dv.copy(), C, dC)
         lengths, jac = _lengths_from_centres(C, dC)
         return C, lengths, jac, its, resid
 
