@@ -196,11 +196,6 @@ def collect_targets() -> list[dict]:
     return rows
 
 
-def _cell(text) -> str:
-    """A table cell: a literal ``|`` (as in ``|d|``) would end the cell."""
-    return str(text).replace("|", "\\|")
-
-
 def _drop_section(title: str) -> None:
     """Remove ``## title`` from RESULTS.md, so that recording it again puts it last."""
     import re
@@ -223,7 +218,7 @@ def summary_body(
     for t in targets:
         mark = "–" if t["met"] is None else ("met" if t["met"] else "**missed**")
         rows.append(
-            [str(t["issue"]), _cell(t["target"]), _cell(t["value"]), mark, t["ratio"], t["source"]]
+            [str(t["issue"]), t["target"], t["value"], mark, t["ratio"], t["source"]]
         )
     tab = markdown_table(
         ["issue", "target", "measured", "met?", "ratio (measured ÷ target)", "benchmark"], rows

@@ -70,7 +70,7 @@ def main(argv=None) -> int:
             )
     rows = [
         [
-            s["stage"].replace("|", "\\|"),
+            s["stage"],  # markdown_table escapes the | of |d|
             f"{s['value']:.3f} {s['unit']}",
             "–" if s.get("target") is None else f"{s['target']:g}",
             {True: "met", False: "**missed**", None: "reported"}[s.get("met")],
