@@ -217,9 +217,7 @@ def summary_body(
     rows = []
     for t in targets:
         mark = "–" if t["met"] is None else ("met" if t["met"] else "**missed**")
-        rows.append(
-            [str(t["issue"]), t["target"], t["value"], mark, t["ratio"], t["source"]]
-        )
+        rows.append([str(t["issue"]), t["target"], t["value"], mark, t["ratio"], t["source"]])
     tab = markdown_table(
         ["issue", "target", "measured", "met?", "ratio (measured ÷ target)", "benchmark"], rows
     )
