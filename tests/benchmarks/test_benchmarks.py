@@ -105,6 +105,9 @@ def test_summary_marks_targets_from_json(tmp_path, monkeypatch):
     assert "pose2sim unavailable: test: no pose2sim venv" in body
 
 
-def test_table_cells_escape_pipes():
-    runner = importlib.import_module("benchmarks.__main__")
-    assert runner._cell("max |d| error") == "max \\|d\\| error"
+def test_table_cells_escape_pipes_once():
+    from benchmarks.record import markdown_table
+
+    table = markdown_table(["max |d|"], [["max |d| error"]])
+    assert table.splitlines()[0] == "| max \\|d\\| |"
+    assert table.splitlines()[2] == "| max \\|d\\| error |"
