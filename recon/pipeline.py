@@ -135,6 +135,8 @@ class ReconSummary:
     never_found: tuple[str, ...]
     key_frame: int
     skipped: tuple[SkippedFrame, ...]
+    partial_points: int = 0  # samples left out as partly hidden markers (see recon.label)
+    refuted_points: int = 0  # finger samples whose distances broke the learned finger geometry
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -154,7 +156,9 @@ class ReconSummary:
         lines = [
             f"{self.n_frames} frames, cameras {', '.join(self.cameras)}; "
             f"{self.points_per_frame_mean:.1f} 3D points per frame; "
-            f"{self.unlabelled_points} unlabelled points; {len(self.skipped)} skipped images",
+            f"{self.unlabelled_points} unlabelled points; {self.partial_points} partly hidden "
+            f"and {self.refuted_points} implausible samples left as gaps; "
+            f"{len(self.skipped)} skipped images",
             f"{'marker':<8} {'measured':>8} {'rigid':>6} {'spline':>6} {'missing':>7} "
             f"{'res mean':>8} {'res max':>8} {'views':>5}",
         ]
@@ -508,6 +512,8 @@ def _summary(cap, ms, measured, traj, lab, frames, n_blobs, skipped, rigid, spli
         never_found=lab.never_found,
         key_frame=lab.key_frame,
         skipped=tuple(skipped),
+        partial_points=lab.partial_points,
+        refuted_points=lab.refuted_points,
     )
 
 

@@ -34,6 +34,8 @@ def test_four_camera_capture_accuracy(scene):
     assert np.isfinite(err).all()  # every marker in every frame
     assert np.sqrt((err**2).mean()) <= 0.05
     assert res.summary.unlabelled_points == 0 and res.summary.never_found == ()
+    assert res.summary.partial_points == 0 and res.summary.refuted_points == 0
+    assert "0 partly hidden and 0 implausible samples left as gaps" in res.summary.format()
     assert all(m.measured == 1.0 for m in res.summary.markers)
     assert np.nanmax(res.measured.residuals) < 0.05
     assert res.n_views.min() >= 2
@@ -78,6 +80,7 @@ def test_folder_capture_outputs_and_corrupt_frame(scene, tmp_path):
     assert c3d.residuals is not None and np.nanmax(c3d.residuals) < 0.1
     summary = json.loads((tmp_path / "trial.summary.json").read_text())
     assert summary["skipped"][0]["camera"] == "cam2" and summary["n_frames"] == 12
+    assert summary["partial_points"] == 0 and summary["refuted_points"] == 0
 
 
 def test_image_size_mismatch(scene, tmp_path):
