@@ -184,17 +184,53 @@ def read_detections(capture, detect, every: int = 1, progress: bool = True):
 _read_detections = read_detections  # the name synth_render.validate imports
 
 
+def board_observations(capture, board, every: int = 1, progress: bool = True):
+    """Board corners per camera and frame: ``(C, F, N, 2)`` pixels (NaN unseen), and sizes."""
+    import numpy as np
+
+    dets, sizes, _ = read_detections(capture, lambda c, img: board.detect(img), every, progress)
+    nan = np.full((board.n_corners, 2), np.nan)
+    return np.array([[nan if d is None else d for d in per] for per in dets]), sizes
+
+
+def wand_observations(capture, wand, cameras, every: int = 1, progress: bool = True):
+    """Wand markers per camera and frame, ``(C, F, M, 2)`` in wand order, and image sizes.
+
+    Blobs come from recon's detector (imported here: calib itself never imports recon); the
+    image sizes must match ``cameras``' intrinsics.
+    """
+    import numpy as np
+
+    from calib.wand import label_wand_points
+    from jcor.errors import JcorError
+
+    try:
+        from recon.detect import detect_blobs
+    except ImportError as exc:
+        raise JcorError(
+            f"wand detection needs recon.detect.detect_blobs, which this build lacks ({exc})"
+        ) from None
+    dets, sizes, _ = read_detections(
+        capture, lambda c, img: detect_blobs(img).centroids, every, progress
+    )
+    for c, cam in enumerate(cameras):
+        if tuple(cam.size) != tuple(sizes[c]):
+            raise JcorError(
+                f"camera {cam.name}: frames are {sizes[c][0]}x{sizes[c][1]} px but the "
+                f"intrinsics are for {cam.size[0]}x{cam.size[1]}"
+            )
+    blobs = [[np.zeros((0, 2)) if d is None else d for d in per] for per in dets]
+    return label_wand_points(blobs, wand, cameras), sizes
+
+
 def run(args: argparse.Namespace) -> int:
     import logging
-
-    import numpy as np
 
     from calib.board import Board
     from calib.bundle import BundleOptions
     from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand
     from calib.quality import write_report
     from calib.rigfile import read_rig, write_rig
-    from calib.wand import label_wand_points
     from jcor.errors import JcorError
 
     log = logging.getLogger("calib.cli")
@@ -221,9 +257,7 @@ def run(args: argparse.Namespace) -> int:
             board = Board.parse(args.board)
         except ValueError as exc:
             raise JcorError(f"--board: {exc}") from None
-        dets, sizes, _ = read_detections(capture, lambda c, img: board.detect(img), every, progress)
-        nan = np.full((board.n_corners, 2), np.nan)
-        obs = np.array([[nan if d is None else d for d in per] for per in dets])
+        obs, sizes = board_observations(capture, board, every, progress)
         options = CalibrationOptions(
             fix_k3=args.fix_k3,
             bundle=BundleOptions(loss=args.loss, loss_scale_px=args.loss_scale),
@@ -237,23 +271,7 @@ def run(args: argparse.Namespace) -> int:
                 "calibration or a saved rig)"
             )
         wand = _load_wand(args.wand)
-        try:
-            from recon.detect import detect_blobs
-        except ImportError as exc:
-            raise JcorError(
-                f"wand detection needs recon.detect.detect_blobs, which this build lacks ({exc})"
-            ) from None
-        dets, sizes, _ = read_detections(
-            capture, lambda c, img: detect_blobs(img).centroids, every, progress
-        )
-        for c, cam in enumerate(intrinsics.cameras):
-            if tuple(cam.size) != tuple(sizes[c]):
-                raise JcorError(
-                    f"camera {cam.name}: frames are {sizes[c][0]}x{sizes[c][1]} px but the "
-                    f"intrinsics are for {cam.size[0]}x{cam.size[1]}"
-                )
-        blobs = [[np.zeros((0, 2)) if d is None else d for d in per] for per in dets]
-        obs = label_wand_points(blobs, wand, intrinsics.cameras)
+        obs, sizes = wand_observations(capture, wand, intrinsics.cameras, every, progress)
         refine = args.refine_intrinsics
         options = CalibrationOptions(
             bundle=BundleOptions(

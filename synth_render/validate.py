@@ -141,43 +141,30 @@ class Validation:
     truths: list = field(default_factory=list)  # per trial: (markers_wrist, true centres)
 
 
-def _detections(capture_dir: Path, names, detect, progress: bool):
-    from calib.cli import read_detections
-    from recon.frames import open_capture
-
-    capture = open_capture(capture_dir, names)
-    return read_detections(capture, detect, 1, progress)
-
-
 def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: ValidationOptions):
     """Calibrate the rig from the rendered calibration captures in ``cal_dir``.
 
     Only the images and the target definitions are used (the board spec and the wand file
-    the render wrote), never the true rig.
+    the render wrote), never the true rig. The detection is ``jcor calibrate``'s own.
     """
     from calib.bundle import BundleOptions
     from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand
-    from calib.wand import label_wand_points, read_wand
-    from recon.detect import detect_blobs
+    from calib.cli import board_observations, wand_observations
+    from calib.wand import read_wand
+    from recon.frames import open_capture
 
     board = scene.board.board
     names = list(true_names)
-    dets, sizes, _ = _detections(
-        cal_dir / "board", names, lambda c, img: board.detect(img), opts.progress
-    )
-    nan = np.full((board.n_corners, 2), np.nan)
-    obs = np.array([[nan if d is None else d for d in per] for per in dets])
+    capture = open_capture(cal_dir / "board", names)
+    obs, sizes = board_observations(capture, board, 1, opts.progress)
     board_result = calibrate_board(
         board, obs, sizes, names, options=CalibrationOptions(origin="board", fix_k3=opts.fix_k3)
     )
     if opts.calibration == "board":
         return board_result
     wand = read_wand(cal_dir / "wand.toml")
-    dets, sizes, _ = _detections(
-        cal_dir / "wand", names, lambda c, img: detect_blobs(img).centroids, opts.progress
-    )
-    blobs = [[np.zeros((0, 2)) if d is None else d for d in per] for per in dets]
-    wobs = label_wand_points(blobs, wand, board_result.rig.cameras)
+    capture = open_capture(cal_dir / "wand", names)
+    wobs, _ = wand_observations(capture, wand, board_result.rig.cameras, 1, opts.progress)
     refine = opts.refine_intrinsics
     options = CalibrationOptions(
         bundle=BundleOptions(
