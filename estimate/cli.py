@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     from estimate.link_models import LinkModel, McpReference
     from estimate.optimize import Bounds, SolverOptions
     from estimate.table import trial_table
-    from estimate.trial import EstimateOptions, estimate_trial, prepare_finger
+    from estimate.trial import EstimateOptions, estimate_trial
     from jcor.errors import JcorError
     from recon.formats import read_trajectory
     from recon.gapfill import fill_gaps_spline
@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         min_flexion_range_deg=args.min_flexion_range,
     )
     names = options.finger_markers + options.hand_markers
-    results, failed, trials = [], [], []
+    results, failed = [], []
     for path in args.trials:
         try:
             traj = read_trajectory(path, markers=names, convert_units=args.convert_units)
@@ -132,7 +132,6 @@ def run(args: argparse.Namespace) -> int:
             failed.append((path, str(exc)))
             continue
         results.append(result)
-        trials.append(traj)
 
     if results:
         print(
@@ -156,16 +155,9 @@ def run(args: argparse.Namespace) -> int:
         from estimate.plots import plot_link_lengths, plot_wrist_frame_trial
 
         args.plot.mkdir(parents=True, exist_ok=True)
-        for r, traj in zip(results, trials, strict=True):
-            finger = prepare_finger(traj, options, r.name)
-            written.append(
-                plot_wrist_frame_trial(
-                    r, finger.markers_wrist, args.plot / f"{r.name}_wrist_frame.png"
-                )
-            )
-            written.append(
-                plot_link_lengths(r, traj.rate_hz, args.plot / f"{r.name}_link_lengths.png")
-            )
+        for r in results:
+            written.append(plot_wrist_frame_trial(r, args.plot / f"{r.name}_wrist_frame.png"))
+            written.append(plot_link_lengths(r, args.plot / f"{r.name}_link_lengths.png"))
     for path in written:
         print(f"wrote {path}")
     if failed:

@@ -32,19 +32,16 @@ def _figure():
 
 def plot_wrist_frame_trial(
     result: TrialResult,
-    markers_wrist,
     path: str | Path,
     *,
     true_centres_wrist=None,
     n_postures: int = 10,
 ) -> Path:
-    """Fig. 3: markers ``(T, 4, 3)`` in {w} (x dorsal, y distal) with the estimated centres.
+    """Fig. 3: the finger markers in {w} (x dorsal, y distal) with the estimated centres.
 
     Parameters
     ----------
     result : TrialResult
-    markers_wrist : (T, 4, 3) float
-        TIP2..MCP2 in {w} (``prepare_finger(...).markers_wrist``).
     path : path
         PNG to write.
     true_centres_wrist : (T, 4, 3) float, optional
@@ -53,7 +50,7 @@ def plot_wrist_frame_trial(
         How many postures to draw as polylines (markers grey, centres red).
     """
     plt = _figure()
-    m = np.asarray(markers_wrist)
+    m = result.markers_wrist
     c = result.centres_wrist
     used = result.used
     fig, ax = plt.subplots(figsize=(6.4, 6.4), dpi=110)
@@ -99,10 +96,10 @@ def plot_wrist_frame_trial(
     return Path(path)
 
 
-def plot_link_lengths(result: TrialResult, rate_hz: float, path: str | Path) -> Path:
+def plot_link_lengths(result: TrialResult, path: str | Path) -> Path:
     """|l_i(t)| (marker links, before) and |L_i(t)| (estimated internal links, after)."""
     plt = _figure()
-    t = np.arange(result.used.size) / rate_hz
+    t = np.arange(result.used.size) / result.rate_hz
     fig, axes = plt.subplots(3, 1, figsize=(7, 6), dpi=110, sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(

@@ -186,6 +186,10 @@ class TrialResult:
     flexion_deg : (T, 3) float
         Signed joint flexion of DIP, PIP, MCP between the estimated centres' links (NaN at
         unused frames); positive is flexion.
+    markers_wrist : (T, 4, 3) float
+        TIP2, DIP2, PIP2, MCP2 in {w} (the input of the fit, and of the paper's Fig. 3).
+    rate_hz : float
+        The trial's frame rate.
     centres_wrist, centres_world : (T, 4, 3) float
         C_0 (TIP) .. C_3 (MCP) in {w} and in the lab, mm, NaN at unused frames. In {w} a
         centre's z is that of its marker (the method is planar).
@@ -216,6 +220,8 @@ class TrialResult:
     L_mm: np.ndarray
     identifiability: Identifiability
     flexion_deg: np.ndarray
+    markers_wrist: np.ndarray
+    rate_hz: float
     centres_wrist: np.ndarray
     centres_world: np.ndarray
     lengths_before: np.ndarray
@@ -329,6 +335,8 @@ def estimate_trial(
         L_mm=fit.L_mm,
         identifiability=ident,
         flexion_deg=flex,
+        markers_wrist=finger.markers_wrist,
+        rate_hz=traj.rate_hz,
         centres_wrist=centres,
         centres_world=finger.frame.to_world(centres),
         lengths_before=before,

@@ -138,7 +138,7 @@ class Validation:
     timings_s: dict[str, float]
     out_dir: Path
     results: dict = field(default_factory=dict)  # model -> list of TrialResult (for figures)
-    truths: list = field(default_factory=list)  # per trial: (markers_wrist, true centres)
+    true_centres: list = field(default_factory=list)  # per trial: (T, 4, 3) in {w}, for figures
 
 
 def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: ValidationOptions):
@@ -200,7 +200,7 @@ def run_validation(
     """
     from calib.rigfile import read_rig, write_rig
     from estimate.optimize import SolverOptions
-    from estimate.trial import EstimateOptions, estimate_trial, prepare_finger
+    from estimate.trial import EstimateOptions, estimate_trial
     from recon.detect import CentroidFit, DetectOptions
     from recon.formats import read_trajectory, write_trajectory
     from recon.markerset import builtin_markerset
@@ -301,8 +301,7 @@ def run_validation(
                 L_error_from_true_markers_mm=(ref.L_mm - np.asarray(truth["L_mm"])).tolist(),
                 converged=bool(r.converged),
             )
-        finger = prepare_finger(rec.trajectory, EstimateOptions(hand=side), name)
-        truths.append((finger.markers_wrist, true_centres))
+        truths.append(true_centres)
         timings["estimate"] += time.perf_counter() - t0
         trials.append(
             TrialOutcome(
@@ -339,5 +338,5 @@ def run_validation(
         timings_s=timings,
         out_dir=out,
         results=results,
-        truths=truths,
+        true_centres=truths,
     )

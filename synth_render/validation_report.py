@@ -228,12 +228,12 @@ def write_report(v: Validation) -> list[Path]:
     out = v.out_dir
     figs = out / "figures"
     written = [pipeline_figure(v, figs / "pipeline_errors.png")]
-    for k, (markers_wrist, true_c) in enumerate(v.truths):
+    for k, true_c in enumerate(v.true_centres):
         for model in MODELS:
             r = v.results[model][k]
             written.append(
                 plot_wrist_frame_trial(
-                    r, markers_wrist, figs / f"{r.name}_{model}_fig3.png", true_centres_wrist=true_c
+                    r, figs / f"{r.name}_{model}_fig3.png", true_centres_wrist=true_c
                 )
             )
     stages = stage_summary(v)
