@@ -94,7 +94,6 @@ def assess(
     s2 = float(r @ r) / max(3 * T - 6, 1)
     N = A.T @ A
     if np.linalg.cond(N) > 1e12:
-        se = np.full(6, np.inf)
         # The singular direction still leaves the well-determined unknowns finite.
         w, V = np.linalg.eigh(N)
         good = w > w.max() * 1e-12
