@@ -235,22 +235,27 @@ def render_capture(
     wand_poses = scene.wand.poses(max(scene.captures.wand_frames, 2), centre, streams["wand"])
     wand_poses = wand_poses[: scene.captures.wand_frames]
     board_info = {"spec": board_spec.board.spec, "border_mm": board_spec.border_mm}
-    if scene.captures.board_frames:
+
+    def render_board(folder: str, poses: np.ndarray, world_from_board: np.ndarray) -> None:
+        """The board at ``poses`` (F, 4, 4) into ``root/folder``, with its truth entry."""
         render_frames(
             rig,
-            [board_spec.body(board_poses)],
+            [board_spec.body(poses)],
             scene,
-            root / "board",
+            root / folder,
             streams["sensor"],
             progress=progress,
         )
-        paths["board"] = root / "board"
-        truth["board"] = {
-            "folder": "board",
-            "n_frames": len(board_poses),
+        paths[folder] = root / folder
+        truth[folder] = {
+            "folder": folder,
+            "n_frames": len(poses),
             **board_info,
-            "world_from_board": _lists(board_poses),
+            "world_from_board": _lists(world_from_board),
         }
+
+    if scene.captures.board_frames:
+        render_board("board", board_poses, board_poses)
     if scene.captures.wand_frames:
         paths["wand_file"] = write_text_atomic(root / "wand.toml", scene.wand.toml())
         bodies = scene.wand.bodies(wand_poses, opts.sphere_subdivisions, opts.marker_level)
@@ -266,21 +271,7 @@ def render_capture(
         }
     if scene.captures.static_frames:
         poses = np.tile(static_pose, (scene.captures.static_frames, 1, 1))
-        render_frames(
-            rig,
-            [board_spec.body(poses)],
-            scene,
-            root / "static",
-            streams["sensor"],
-            progress=progress,
-        )
-        paths["static"] = root / "static"
-        truth["static"] = {
-            "folder": "static",
-            "n_frames": len(poses),
-            **board_info,
-            "world_from_board": _lists(static_pose),
-        }
+        render_board("static", poses, static_pose)
     if scene.captures.static_frames:
         from synth_render.targets import (
             LFRAME_DIAMETER_MM,
