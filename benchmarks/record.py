@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import re
 from importlib import metadata
 from pathlib import Path
 
-from jcor.fileio import write_text_atomic
+from jcor.fileio import write_json, write_text_atomic
 
 HERE = Path(__file__).resolve().parent
 RESULTS_MD = HERE / "RESULTS.md"
@@ -76,5 +75,5 @@ def record(name: str, title: str, body_md: str, raw: dict) -> Path:
     else:
         text = text.rstrip() + "\n\n" + section
     write_text_atomic(RESULTS_MD, text)
-    write_text_atomic(RAW_DIR / f"{name}.json", json.dumps(raw, indent=2) + "\n")
+    write_json(RAW_DIR / f"{name}.json", raw)
     return RESULTS_MD

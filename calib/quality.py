@@ -4,7 +4,6 @@ coverage of each image, and warnings for cameras whose views are too few or too 
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 from collections.abc import Sequence
@@ -13,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jcor.fileio import write_bytes_atomic, write_text_atomic
+from jcor.fileio import write_bytes_atomic, write_json, write_text_atomic
 from jcor.shapes import check_shape
 
 log = logging.getLogger(__name__)
@@ -226,7 +225,7 @@ def write_report(
     obs = np.asarray(observations, dtype=np.float64)
     out = [
         write_text_atomic(d / "report.txt", report.to_text() + "\n"),
-        write_text_atomic(d / "report.json", json.dumps(report.to_dict(), indent=2) + "\n"),
+        write_json(d / "report.json", report.to_dict()),
     ]
     for c, cam in enumerate(report.cameras):
         title = f"{cam.name}: {cam.n_views} views, {cam.coverage:.0%} covered"

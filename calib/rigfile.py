@@ -45,8 +45,8 @@ import numpy as np
 from calib.camera import Camera, DistortionModel
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.transform import RigidTransform
-from jcor.errors import InputFileError
-from jcor.fileio import atomic_path, write_text_atomic
+from jcor.errors import InputFileError, MissingInputError
+from jcor.fileio import atomic_path, read_toml, write_text_atomic
 
 log = logging.getLogger(__name__)
 
@@ -89,11 +89,11 @@ def read_rig(path: str | os.PathLike, *, require: Sequence[str] | None = None) -
         When ``path`` does not exist.
     """
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"rig file not found: {p}")
+    if not p.exists():
+        raise MissingInputError(f"rig file not found: {p}")
     suffix = p.suffix.lower()
     if suffix in TOML_SUFFIXES:
-        rig = rig_from_toml(p.read_text(encoding="utf-8"), source=str(p))
+        rig = rig_from_dict(read_toml(p, "rig file"), source=str(p))
     elif suffix in FILESTORAGE_SUFFIXES:
         rig = _read_filestorage(p)
     else:
@@ -145,6 +145,11 @@ def rig_from_toml(text: str, *, source: str = "<string>") -> Rig:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputFileError(f"{source}: not valid TOML ({exc})") from None
+    return rig_from_dict(doc, source=source)
+
+
+def rig_from_dict(doc: Mapping, *, source: str = "<dict>") -> Rig:
+    """Build a rig from parsed rig-file tables; ``source`` names the file in error messages."""
     tables = [(k, v) for k, v in doc.items() if k != "metadata"]
     cameras = []
     for key, table in tables:

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from jcor.errors import InputFileError
+from jcor.fileio import read_toml
 from jcor.shapes import check_shape
 
 _COLLINEAR_TOL = 1e-3  # relative to the wand's length
@@ -147,15 +148,8 @@ class Wand:
 
 def read_wand(path: str | os.PathLike) -> Wand:
     """Read a wand TOML file (see the module docstring)."""
-    import tomllib
-
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"wand file not found: {p}")
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"{p}: not valid TOML ({exc})") from None
+    doc = read_toml(p, "wand file")
     markers = doc.get("markers")
     if not isinstance(markers, Mapping) or not markers:
         raise InputFileError(f"{p}: needs a [markers] table, NAME = [x, y, z] in mm")

@@ -1,4 +1,4 @@
-"""The estimate's JSON (DESIGN.md's schema, plus per-trial diagnostics), written atomically.
+"""The estimate's JSON (the schema below, with per-trial diagnostics), written atomically.
 
 Schema::
 
@@ -13,14 +13,13 @@ Schema::
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
 
 from estimate.table import trial_table
 from estimate.trial import TrialResult
-from jcor.fileio import write_text_atomic
+from jcor.fileio import write_json
 
 
 def _num(v) -> float | None:
@@ -78,5 +77,4 @@ def results_dict(results: Sequence[TrialResult]) -> dict:
 
 def write_results_json(path: str | Path, results: Sequence[TrialResult]) -> Path:
     """Write :func:`results_dict` to ``path`` atomically."""
-    text = json.dumps(results_dict(results), indent=2, allow_nan=False) + "\n"
-    return write_text_atomic(path, text)
+    return write_json(path, results_dict(results))

@@ -12,3 +12,7 @@ class JcorError(Exception):
 
 class InputFileError(JcorError, ValueError):
     """A file that cannot be read as what it claims to be; the message names the file."""
+
+
+class MissingInputError(InputFileError, FileNotFoundError):
+    """An input file or folder that does not exist; the message names it."""

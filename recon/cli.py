@@ -80,18 +80,13 @@ def _markerset(arg):
 
 
 def _labels(path):
-    import tomllib
     from pathlib import Path
 
     from jcor.errors import InputFileError
+    from jcor.fileio import read_toml
 
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise InputFileError(f"labels file {p}: not found") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"labels file {p}: not valid TOML ({exc})") from exc
+    data = read_toml(p, "labels file")
     pos = data.get("positions")
     if not isinstance(pos, dict) or not pos:
         raise InputFileError(f"labels file {p}: needs a [positions] table of MARKER = [x, y, z]")

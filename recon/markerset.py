@@ -23,7 +23,6 @@ MCP3 RWRA RWRB), ``left_hand_7`` and ``right_hand_four_finger``.
 from __future__ import annotations
 
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from jcor.errors import InputFileError
+from jcor.fileio import read_toml
 from jcor.shapes import check_shape
 
 __all__ = ["BUILTIN_SETS", "MarkerSet", "builtin_markerset", "default_markerset", "read_markerset"]
@@ -131,13 +131,7 @@ def read_markerset(path: str | os.PathLike) -> MarkerSet:
         Naming the file and the key that is missing or wrong.
     """
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise InputFileError(f"marker set {p}: file not found") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"marker set {p}: not valid TOML ({exc})") from exc
-    return markerset_from_dict(data, source=str(p))
+    return markerset_from_dict(read_toml(p, "marker set"), source=str(p))
 
 
 def markerset_from_dict(data: Mapping, *, source: str = "<dict>") -> MarkerSet:
@@ -178,5 +172,5 @@ def builtin_markerset(name: str) -> MarkerSet:
 
 
 def default_markerset() -> MarkerSet:
-    """The seed's 7-marker right-hand set."""
+    """The paper's 7-marker right-hand set."""
     return builtin_markerset("right_hand_7")

@@ -12,7 +12,6 @@ plus a JSON summary.
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 from collections.abc import Mapping, Sequence
@@ -520,7 +519,7 @@ def _summary(cap, ms, measured, traj, lab, frames, n_blobs, skipped, rigid, spli
 def write_result(result: ReconResult, outputs: Sequence[str | os.PathLike]) -> list[Path]:
     """Write the trajectory to each output (format from the suffix: .c3d, .trc, .csv) and the
     summary as JSON beside the first (``<stem>.summary.json``), all atomically."""
-    from jcor.fileio import write_text_atomic
+    from jcor.fileio import write_json
     from recon.formats import write_trajectory
 
     written = []
@@ -529,29 +528,5 @@ def write_result(result: ReconResult, outputs: Sequence[str | os.PathLike]) -> l
     if outputs:
         first = Path(outputs[0])
         js = first.with_name(first.stem + ".summary.json")
-        text = json.dumps(
-            _finite(result.summary.to_dict()), indent=2, default=_json_default, allow_nan=False
-        )
-        written.append(write_text_atomic(js, text + "\n"))
+        written.append(write_json(js, result.summary.to_dict()))
     return written
-
-
-def _finite(o):
-    """NaN/inf floats to None (strict JSON), recursively."""
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_finite(v) for v in o]
-    if isinstance(o, float | np.floating) and not np.isfinite(o):
-        return None
-    return o
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    if isinstance(o, float) and not np.isfinite(o):
-        return None
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

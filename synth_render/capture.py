@@ -1,6 +1,6 @@
 """Render a whole synthetic capture to disk: frames per camera, plus the truth.
 
-Output folder (``DESIGN.md``'s capture layout, one folder per capture)::
+Output folder (the capture layout that ``jcor calibrate`` and ``jcor reconstruct`` read)::
 
     OUT/rig.toml              the true rig (calib.rigfile), world frame = the static board
     OUT/wand.toml             the wand (calib.wand's format)
@@ -23,7 +23,6 @@ seed unless another is passed in), split into independent streams per purpose.
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import os
 from dataclasses import dataclass
@@ -31,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jcor.fileio import write_bytes_atomic, write_text_atomic
+from jcor.fileio import write_bytes_atomic, write_json, write_text_atomic
 from synth_render.scene import Scene, scene_to_dict
 
 log = logging.getLogger(__name__)
@@ -300,9 +299,7 @@ def render_capture(
             "markers_world_mm": {k: list(v) for k, v in LFRAME_MARKERS_MM.items()},
             "world_from_lframe": _lists(np.eye(4)),
         }
-    truth_path = write_text_atomic(
-        root / "truth" / "truth.json", json.dumps(truth, indent=1, sort_keys=False) + "\n"
-    )
+    truth_path = write_json(root / "truth" / "truth.json", truth, indent=1)
     if preview:
         from synth_render.preview import write_contact_sheet
 

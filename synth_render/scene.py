@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from jcor.errors import InputFileError
+from jcor.fileio import read_toml
 from synth_render.finger import TABLE1_D_MM, TABLE1_L_MM, FingerGeometry
 from synth_render.hand import HandBody, HandModel, scaled_hand
 from synth_render.motion import FlexionMotion, RigidMotion
@@ -52,7 +53,7 @@ class HandSpec:
     """The hand of a scene (see :class:`synth_render.hand.HandModel` and ``HandBody``).
 
     ``scale`` multiplies every length (bones, offsets, palm, wrist) after the others are set.
-    ``digits`` is ``[2]`` (the seed's index finger) or ``[2, 3, 4, 5]``.
+    ``digits`` is ``[2]`` (the paper's index finger) or ``[2, 3, 4, 5]``.
     """
 
     side: str = "right"
@@ -220,16 +221,8 @@ def scene_from_dict(doc: dict, *, source: str = "<scene>") -> Scene:
 
 def load_scene(path: str | os.PathLike) -> Scene:
     """Read a scene TOML file (see the module docstring)."""
-    import tomllib
-
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"scene file not found: {p}")
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"{p}: not valid TOML ({exc})") from None
-    return scene_from_dict(doc, source=str(p))
+    return scene_from_dict(read_toml(p, "scene file"), source=str(p))
 
 
 def _plain(value):

@@ -6,14 +6,13 @@ was met, and where one was missed, which stage lost the accuracy.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from jcor.fileio import atomic_path, write_text_atomic
+from jcor.fileio import atomic_path, json_ready, write_json, write_text_atomic
 from synth_render.validate import MODELS, Validation
 
 JOINTS = ("DIP", "PIP", "MCP")
@@ -174,20 +173,8 @@ def pipeline_figure(v: Validation, path: Path) -> Path:
 
 
 def to_dict(v: Validation) -> dict:
-    """validation.json."""
-
-    def clean(o):
-        if isinstance(o, float):
-            return o if math.isfinite(o) else None
-        if isinstance(o, dict):
-            return {k: clean(x) for k, x in o.items()}
-        if isinstance(o, list | tuple):
-            return [clean(x) for x in o]
-        if isinstance(o, np.generic):
-            return clean(o.item())
-        return o
-
-    return clean(
+    """validation.json, as plain JSON data (non-finite numbers as None)."""
+    return json_ready(
         {
             "scene": v.scene_source,
             "n_trials": v.options.n_trials,
@@ -336,9 +323,5 @@ Fig. 3 of the paper for each trial, with the true (dashed) and the estimated cen
 {_table(["stage", "s"], [[k, f"{s:.1f}"] for k, s in v.timings_s.items()])}
 """
     written.append(write_text_atomic(out / "report.md", text))
-    written.append(
-        write_text_atomic(
-            out / "validation.json", json.dumps(to_dict(v), indent=2, allow_nan=False) + "\n"
-        )
-    )
+    written.append(write_json(out / "validation.json", to_dict(v)))
     return written

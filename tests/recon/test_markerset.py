@@ -9,7 +9,7 @@ from jcor.errors import InputFileError
 from recon.markerset import BUILTIN_SETS, builtin_markerset, default_markerset, read_markerset
 
 
-def test_default_is_the_seed_set():
+def test_default_is_the_papers_seven_marker_set():
     ms = default_markerset()
     assert set(ms.markers) == {"TIP2", "DIP2", "PIP2", "MCP2", "MCP3", "RWRA", "RWRB"}
     assert ms.hand == "right" and ms.positions_mm.shape == (7, 3)
@@ -32,7 +32,7 @@ def test_left_is_mirror_of_right():
 
 
 def test_bad_files(tmp_path):
-    with pytest.raises(InputFileError, match="file not found"):
+    with pytest.raises(InputFileError, match="marker set not found"):
         read_markerset(tmp_path / "none.toml")
     p = tmp_path / "bad.toml"
     p.write_text('[[markers]]\nname = "A"\nposition = [0, 0, 0]\n')
