@@ -13,7 +13,7 @@ carries the scale → world frame → quality report.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -45,8 +45,8 @@ class CalibrationOptions:
     fix_k3 : bool
         Hold k3 = 0 in the board intrinsics.
     bundle : BundleOptions
-        What the bundle adjustment refines; see :func:`default_options` for the defaults per
-        target.
+        What the bundle adjustment refines. The defaults refine every intrinsic (a board);
+        :func:`wand_options` builds the options of a wand calibration.
     origin : WorldFrame
         ``first-camera``, ``board`` (board on the floor) or ``wand`` (static non-collinear wand).
     origin_frame : int or None
@@ -81,17 +81,23 @@ class CalibrationOptions:
             raise ValueError("origin: choose first-camera, board or wand")
 
 
-def wand_options(*, refine_intrinsics: bool = False, **kwargs) -> CalibrationOptions:
-    """Options for a wand calibration: intrinsics fixed unless ``refine_intrinsics``, in which
-    case focal length and distortion (k1, k2, p1, p2 where the model allows) are refined."""
-    bundle = BundleOptions(
+def wand_options(
+    *, refine_intrinsics: bool = False, bundle: Mapping[str, object] | None = None, **kwargs
+) -> CalibrationOptions:
+    """Options for a wand calibration, the one place where they are built.
+
+    Intrinsics stay fixed unless ``refine_intrinsics``, in which case focal length and
+    distortion (k1, k2, p1, p2 where the model allows) are refined; the principal point is
+    never refined from a wand. ``bundle`` sets further :class:`BundleOptions` fields (``loss``,
+    ``loss_scale_px``, ``max_iterations``); ``kwargs`` are :class:`CalibrationOptions` fields.
+    """
+    bundle_options = BundleOptions(
         refine_focal=refine_intrinsics,
         refine_principal_point=False,
         refine_distortion=refine_intrinsics,
-        loss=kwargs.pop("loss", "huber"),
-        loss_scale_px=kwargs.pop("loss_scale_px", 1.5),
+        **dict(bundle or {}),
     )
-    return CalibrationOptions(bundle=bundle, **kwargs)
+    return CalibrationOptions(bundle=bundle_options, **kwargs)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -47,7 +47,10 @@ TRIAL_SEED_STRIDE = 1000  # trial k renders with seed scene.seed + k * stride
 
 @dataclass(frozen=True, kw_only=True)
 class Targets:
-    """Accuracy targets per stage (issue 6), in degrees, mm and %."""
+    """Accuracy targets per stage, in degrees, mm and %.
+
+    The validation targets for the 1280×1024 default scene (``synth_render/scenes/default.toml``).
+    """
 
     rotation_deg: float = 0.2
     position_mm: float = 0.5
@@ -147,11 +150,10 @@ def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: Validat
     Only the images and the target definitions are used (the board spec and the wand file
     the render wrote), never the true rig. The detection is ``jcor calibrate``'s own.
     """
-    from calib.bundle import BundleOptions
-    from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand
-    from calib.cli import board_observations, wand_observations
+    from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand, wand_options
     from calib.wand import read_wand
     from recon.frames import open_capture
+    from recon.observations import board_observations, wand_observations
 
     board = scene.board.board
     names = list(true_names)
@@ -165,12 +167,7 @@ def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: Validat
     wand = read_wand(cal_dir / "wand.toml")
     capture = open_capture(cal_dir / "wand", names)
     wobs, _ = wand_observations(capture, wand, board_result.rig.cameras, 1, opts.progress)
-    refine = opts.refine_intrinsics
-    options = CalibrationOptions(
-        bundle=BundleOptions(
-            refine_focal=refine, refine_principal_point=False, refine_distortion=refine
-        ),
-    )
+    options = wand_options(refine_intrinsics=opts.refine_intrinsics)
     return calibrate_wand(wand, wobs, board_result.rig, options=options)
 
 
