@@ -24,7 +24,7 @@ import numpy as np
 
 from benchmarks.record import machine_info, machine_line, markdown_table, record
 
-TITLE = "Scaling with frames, cameras and markers (issue 7)"
+TITLE = "Scaling with frames, cameras and markers"
 SIZE = (1280, 1024)
 F_PX = 1800.0
 SESSION_FRAMES = 10 * 60 * 120  # ten minutes at 120 Hz
@@ -55,6 +55,7 @@ def subset(rig, n: int):
 
 def recon_stage_times(rig, ms, frames: dict, T: int) -> dict:
     """Seconds per stage of a reconstruction of the first ``T`` frames of ``frames``."""
+    from calib.triangulate import ViewGeometry
     from recon.frames import Capture
     from recon.gapfill import fill_gaps_spline
     from recon.label import label_tracks
@@ -63,7 +64,6 @@ def recon_stage_times(rig, ms, frames: dict, T: int) -> dict:
     from recon.rigidfill import fill_gaps_rigid
     from recon.track import TrackOptions, link_tracks
     from recon.trajectory import Trajectory
-    from recon.triangulate import ViewGeometry
 
     cams = list(rig.cameras)
     cap = Capture.from_arrays({c.name: frames[c.name][:T] for c in cams})

@@ -26,7 +26,7 @@ from benchmarks.timing import Timing, fmt_ratio, one_cv2_thread, timed
 
 log = logging.getLogger(__name__)
 
-TITLE = "Triangulation against aniposelib, Pose2Sim and OpenCV (issue 7)"
+TITLE = "Triangulation against aniposelib, Pose2Sim and OpenCV"
 
 ANIPOSE_SCRIPT = r"""
 import sys, time
@@ -138,7 +138,7 @@ def make_observations(n_points: int, noise_px: float, seed: int):
 
 
 def _jcor(cams, px, refine: bool):
-    from recon.triangulate import ViewGeometry, triangulate
+    from calib.triangulate import ViewGeometry, triangulate
 
     xy = np.stack([cam.undistort(p) for cam, p in zip(cams, px, strict=True)])
     return triangulate(ViewGeometry.from_cameras(cams), xy, refine=refine).points

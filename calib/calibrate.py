@@ -21,11 +21,12 @@ import numpy as np
 from calib.board import Board
 from calib.bundle import BundleOptions, BundleResult, bundle_adjust
 from calib.camera import Camera, DistortionModel
-from calib.extrinsics import initial_from_board, initial_from_wand, triangulate
+from calib.extrinsics import initial_from_board, initial_from_wand
 from calib.intrinsics import IntrinsicsResult, calibrate_intrinsics
 from calib.quality import QualityReport, assess
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.transform import RigidTransform
+from calib.triangulate import triangulate_pixels
 from calib.wand import Wand
 from calib.world import choose_origin_frame, world_from_ref
 from jcor.errors import JcorError
@@ -216,7 +217,7 @@ def _finish(
         true = wand.distances_mm[iu]
         full = np.isfinite(observations).all(axis=(-1, -2))
         for f in np.flatnonzero(full.sum(axis=0) >= 2):
-            X = triangulate(cams, observations[:, f])
+            X = triangulate_pixels(cams, observations[:, f])
             d = np.linalg.norm(X[:, None] - X[None], axis=-1)[iu]
             errs.append(d - true)
         wand_errors = np.concatenate(errs) if errs else np.array([])

@@ -20,6 +20,7 @@ import numpy as np
 
 from calib.camera import Camera
 from calib.transform import RigidTransform, fit_similarity
+from calib.triangulate import triangulate_pixels
 from jcor.errors import JcorError
 from jcor.shapes import check_shape
 
@@ -192,40 +193,6 @@ def initial_from_board(
     return cam_from_ref, ref_from_board
 
 
-def triangulate(cameras: Sequence[Camera], pixels) -> np.ndarray:
-    """Linear (DLT) triangulation from undistorted rays.
-
-    Parameters
-    ----------
-    cameras : sequence (C) of Camera
-    pixels : (C, K, 2) float
-        NaN where a camera does not see a point.
-
-    Returns
-    -------
-    (K, 3) float
-        World points, mm; NaN where fewer than two cameras see a point.
-    """
-    px = check_shape("pixels", pixels, (len(cameras), None, 2))
-    n_pts = px.shape[1]
-    norm = np.stack([cam.undistort(px[c]) for c, cam in enumerate(cameras)])  # (C, K, 2)
-    Ps = np.stack([cam.cam_from_world.matrix[:3] for cam in cameras])  # (C, 3, 4)
-    out = np.full((n_pts, 3), np.nan)
-    for k in range(n_pts):
-        ok = np.isfinite(norm[:, k]).all(axis=1)
-        if ok.sum() < 2:
-            continue
-        rows = []
-        for c in np.flatnonzero(ok):
-            x, y = norm[c, k]
-            rows.append(x * Ps[c, 2] - Ps[c, 0])
-            rows.append(y * Ps[c, 2] - Ps[c, 1])
-        _, _, vt = np.linalg.svd(np.array(rows))
-        X = vt[-1]
-        out[k] = X[:3] / X[3]
-    return out
-
-
 def _pair_relative_from_wand(
     cam_i: Camera, cam_j: Camera, obs_i: np.ndarray, obs_j: np.ndarray, wand_points: np.ndarray
 ) -> tuple[RigidTransform, int] | None:
@@ -250,7 +217,7 @@ def _pair_relative_from_wand(
     # scale: triangulate with |t| = 1 and compare the wand's lengths
     ci = Camera(name="i", size=cam_i.size, K=np.eye(3), dist=np.zeros(5))
     cj = Camera(name="j", size=cam_j.size, K=np.eye(3), dist=np.zeros(5), cam_from_world=rel)
-    X = triangulate([ci, cj], np.stack([xi, xj])).reshape(n, m, 3)
+    X = triangulate_pixels([ci, cj], np.stack([xi, xj])).reshape(n, m, 3)
     d_obs = np.linalg.norm(X[:, :, None] - X[:, None], axis=-1)
     d_true = np.linalg.norm(wand_points[:, None] - wand_points[None], axis=-1)
     iu = np.triu_indices(m, 1)
@@ -303,7 +270,7 @@ def initial_from_wand(
     for f in range(n_frames):
         if full[:, f].sum() < 2:
             continue
-        X = triangulate(posed, obs[:, f])
+        X = triangulate_pixels(posed, obs[:, f])
         if not np.isfinite(X).all():
             continue
         _, T = fit_similarity(pts, X, with_scale=False)

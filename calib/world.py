@@ -105,8 +105,8 @@ def locate_static_target(cameras, target, pixels) -> RigidTransform:
         When the target is collinear, a marker is seen by fewer than two cameras, or the
         triangulated markers do not fit the target's geometry (more than 3 mm RMS).
     """
-    from calib.extrinsics import triangulate
     from calib.transform import fit_similarity
+    from calib.triangulate import triangulate_pixels
     from jcor.shapes import check_shape
 
     if target.collinear:
@@ -115,7 +115,7 @@ def locate_static_target(cameras, target, pixels) -> RigidTransform:
             "use an L-frame or a T-wand"
         )
     px = check_shape("pixels", pixels, (len(cameras), target.n_markers, 2))
-    X = triangulate(cameras, px)
+    X = triangulate_pixels(cameras, px)
     missing = [n for n, x in zip(target.marker_names, X, strict=True) if not np.isfinite(x).all()]
     if missing:
         raise JcorError(

@@ -24,8 +24,8 @@ from itertools import pairwise
 
 import numpy as np
 
+from calib.triangulate import ViewGeometry, refine_points, triangulate_dlt
 from jcor.shapes import check_shape
-from recon.triangulate import ViewGeometry, refine_points, triangulate_dlt
 
 __all__ = ["FramePoints", "MatchOptions", "epipolar_distance_px", "match_frames", "match_points"]
 

@@ -364,9 +364,9 @@ def reconstruct(
     """
     from tqdm import tqdm
 
+    from calib.triangulate import ViewGeometry
     from recon.gapfill import fill_gaps_spline
     from recon.rigidfill import fill_gaps_rigid
-    from recon.triangulate import ViewGeometry
 
     opt = options or ReconOptions()
     rig = _load_rig(rig)

@@ -1,4 +1,4 @@
-"""Initial poses: triangulation, transform averaging, the spanning tree, wand/board starts."""
+"""Initial poses: transform averaging, the spanning tree, wand/board starts."""
 
 from __future__ import annotations
 
@@ -15,25 +15,11 @@ from calib.extrinsics import (
     initial_from_wand,
     solve_pnp,
     spanning_tree,
-    triangulate,
 )
 from calib.transform import RigidTransform, rotation_angle_deg
 from calib.wand import builtin_wand_path, read_wand
 from jcor.errors import JcorError
 from tests.calib.synthetic import board_observations, ring_cameras, wand_observations
-
-
-def test_project_triangulate_round_trip(rng):
-    cams = ring_cameras()
-    for _ in range(10):
-        X = rng.uniform(-400, 400, size=(20, 3))
-        px = np.stack([c.project(X) for c in cams])
-        px[0, :5] = np.nan  # seen by three cameras only
-        got = triangulate(cams, px)
-        np.testing.assert_allclose(got, X, atol=1e-6)
-    one = np.full((4, 1, 2), np.nan)
-    one[0, 0] = [600.0, 500.0]
-    assert np.isnan(triangulate(cams, one)).all()
 
 
 def test_average_transforms_and_tree():

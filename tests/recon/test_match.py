@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from recon.match import MatchOptions, epipolar_distance_px, match_frames, match_points
-from recon.triangulate import ViewGeometry
+from calib.triangulate import ViewGeometry
 from tests.recon.synthetic import four_camera_rig, project_all
 
 

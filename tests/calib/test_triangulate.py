@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recon.triangulate import (
+from calib.triangulate import (
     ViewGeometry,
     refine_points,
     reprojection_errors_px,
     triangulate,
     triangulate_dlt,
+    triangulate_pixels,
 )
 from tests.recon.synthetic import four_camera_rig, project_all
 
@@ -150,3 +151,18 @@ def test_refinement_stops_on_convergence(rng, n):
     X0r, r0 = refine_points(geo.cam_from_world, geo.focal_px, xy, X0, iterations=0)
     np.testing.assert_array_equal(X0r, X0)  # no step: the start, with its residual
     assert np.all(r0 >= r1 - 1e-12)
+
+
+def test_pixels_project_triangulate_round_trip(rng):
+    from tests.calib.synthetic import ring_cameras
+
+    cams = ring_cameras()
+    for _ in range(10):
+        X = rng.uniform(-400, 400, size=(20, 3))
+        px = np.stack([c.project(X) for c in cams])
+        px[0, :5] = np.nan  # seen by three cameras only
+        got = triangulate_pixels(cams, px)
+        np.testing.assert_allclose(got, X, atol=1e-6)
+    one = np.full((4, 1, 2), np.nan)
+    one[0, 0] = [600.0, 500.0]
+    assert np.isnan(triangulate_pixels(cams, one)).all()

@@ -1,8 +1,12 @@
-"""Multi-view triangulation: vectorised DLT, then Gauss-Newton on the reprojection error.
+"""Multi-view triangulation, the one of the project: vectorised DLT, then Gauss-Newton on the
+reprojection error.
 
 Observations are *undistorted, normalised* image coordinates (``Camera.undistort``), so the
 maths is the pinhole model ``x = (R X + t)[:2] / (R X + t)[2]``. Errors are reported in
 pixels by scaling with each camera's focal length (undistorted-pixel residuals).
+:func:`triangulate_pixels` takes raw pixels and cameras, for callers that hold those (the
+calibration's wand-length check, a static target); the reconstruction undistorts once per blob
+and calls :func:`triangulate_dlt` and :func:`refine_points` itself.
 
 Shapes: ``(C, N, 2)`` per-camera observations with NaN where a camera does not see a point;
 ``(N, 3)`` points in mm; ``(C, 3, 4)`` stacked ``[R | t]`` (cam_from_world, mm).
@@ -24,6 +28,7 @@ __all__ = [
     "reprojection_errors_px",
     "triangulate",
     "triangulate_dlt",
+    "triangulate_pixels",
 ]
 
 
@@ -160,7 +165,7 @@ def _smallest_eigvec4(M: dict, iterations: int = 8) -> np.ndarray:
 
     ``M[(i, j)]`` (i ≤ j) holds entry (i, j) of each matrix, shape (n,). With the vector
     written ``(X, 1)``, the eigen-equation is ``(M₃ − λ I) X = −m`` and ``λ = m·X + μ``
-    (``M₃`` the leading 3×3 block, ``m`` the last column, ``μ`` the corner): the eigenvalues
+    (``M₃`` the upper-left 3×3 block, ``m`` the last column, ``μ`` the corner): the eigenvalues
     are the roots of the secular function ``s(λ) = μ + m·X(λ) − λ``, with
     ``s'(λ) = −(1 + X·X)``. Newton's method from λ = 0 rises to the smallest root
     (eigenvalue interlacing), quadratically: one or two steps reach rounding. The result
@@ -335,3 +340,25 @@ def triangulate(geometry: ViewGeometry, xy, *, refine: bool = True) -> Triangula
         res = _rms(_errors_px(P, f, obs, X), seen)
         res[~np.isfinite(X).all(axis=1)] = np.nan
     return Triangulation(X, res, n_views)
+
+
+def triangulate_pixels(cameras: Sequence, pixels, *, refine: bool = False) -> np.ndarray:
+    """Triangulate distorted pixel observations of K points seen by C cameras.
+
+    Parameters
+    ----------
+    cameras : sequence (C) of calib.camera.Camera
+    pixels : (C, K, 2) float
+        Pixels, NaN where a camera does not see a point.
+    refine : bool
+        Gauss-Newton on the reprojection error after the DLT.
+
+    Returns
+    -------
+    (K, 3) float
+        World points, mm; NaN where fewer than two cameras see a point.
+    """
+    cams = list(cameras)
+    px = check_shape("pixels", pixels, (len(cams), None, 2))
+    xy = np.stack([cam.undistort(px[c]) for c, cam in enumerate(cams)])
+    return triangulate(ViewGeometry.from_cameras(cams), xy, refine=refine).points
