@@ -24,8 +24,6 @@ from functools import cached_property
 
 import numpy as np
 
-from jcor.shapes import check_shape
-
 DEFAULT_DICTIONARY = "DICT_5X5_100"
 
 
@@ -233,10 +231,6 @@ class Board:
         corners = cv2.cornerSubPix(img, corners.astype(np.float32), (half, half), (-1, -1), crit)
         out[:] = corners.reshape(-1, 2)
         return out
-
-    def check_detection(self, name: str, points: object) -> np.ndarray:
-        """Check one detection's shape, ``(N, 2)``."""
-        return check_shape(name, points, (self.n_corners, 2))
 
 
 def _dictionary_size(name: str) -> int:

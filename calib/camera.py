@@ -125,25 +125,3 @@ class Camera:
             und = cv2.undistortPoints(src, self.K, self.dist, None, None, None, crit)
         out[ok] = und.reshape(-1, 2)
         return out
-
-    def rays(self, pixels) -> tuple[np.ndarray, np.ndarray]:
-        """Back-project pixels ``(N, 2)`` to world rays.
-
-        Returns
-        -------
-        origin : (3,) float
-            The optical centre in the world frame, mm.
-        directions : (N, 3) float
-            Unit direction of each ray in the world frame (NaN rows for NaN pixels).
-        """
-        xy = self.undistort(pixels)
-        d_cam = np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)
-        d_cam /= np.linalg.norm(d_cam, axis=1, keepdims=True)
-        d_world = d_cam @ self.cam_from_world.rotation  # R^T d, row-wise
-        return self.center_world, d_world
-
-    @property
-    def projection_matrix(self) -> np.ndarray:
-        """P = K [R | t], (3, 4), for undistorted pixels."""
-        Rt = self.cam_from_world.matrix[:3]
-        return self.K @ Rt

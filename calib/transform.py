@@ -56,12 +56,6 @@ class RigidTransform:
         R, _ = cv2.Rodrigues(r)
         return cls(R, check_shape("tvec", tvec, (3,)))
 
-    @classmethod
-    def from_matrix(cls, matrix) -> RigidTransform:
-        """From a 4×4 homogeneous matrix."""
-        m = check_shape("matrix", matrix, (4, 4))
-        return cls(m[:3, :3], m[:3, 3])
-
     @property
     def rvec(self) -> np.ndarray:
         """The rotation as a Rodrigues vector (3,), rad."""

@@ -99,11 +99,6 @@ class FingerInWrist:
     used: np.ndarray
     hand_check: HandCheck
 
-    @property
-    def markers_xy(self) -> np.ndarray:
-        """(U, 4, 2) float: the used frames, projected on the x-y plane of {w}."""
-        return self.markers_wrist[self.used][:, :, :2]
-
 
 def _trial_label(traj: Trajectory, name: str | None) -> str:
     if name:
