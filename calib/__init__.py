@@ -8,10 +8,10 @@ Shapes used throughout (``C`` cameras, ``F`` frames, ``N`` target points, ``M`` 
 - ``(F, 4, 4)`` target poses ``world_from_target`` / ``ref_from_target``.
 
 Modules: ``camera`` (Camera, DistortionModel), ``transform`` (RigidTransform,
-fit_similarity), ``rig`` (Rig, RigMetadata), ``rigfile`` (read_rig, write_rig), ``board``
-(Board), ``wand`` (Wand, read_wand, label_wand_points), ``intrinsics``, ``extrinsics``,
-``bundle`` (pycolmap bundle adjustment), ``world``, ``quality``, ``calibrate``
-(calibrate_board, calibrate_wand) and ``cli`` (``jcor calibrate``).
+fit_similarity, look_at), ``rig`` (Rig, RigMetadata), ``rigfile`` (read_rig, write_rig),
+``board`` (Board), ``wand`` (Wand, read_wand, label_wand_points), ``intrinsics``,
+``extrinsics``, ``bundle`` (pycolmap bundle adjustment), ``world``, ``quality``,
+``calibrate`` (calibrate_board, calibrate_wand) and ``cli`` (``jcor calibrate``).
 
 This package imports nothing at import time beyond the standard library; every module imports
 numpy, and OpenCV and pycolmap are imported inside the functions that need them.

@@ -133,3 +133,46 @@ def rotation_angle_deg(a: RigidTransform, b: RigidTransform) -> float:
     cos = (np.trace(R) - 1.0) / 2.0
     sin = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     return float(np.degrees(np.arctan2(sin, cos)))
+
+
+def look_at(center_world, target_world, up_world=(0.0, 0.0, 1.0)) -> RigidTransform:
+    """``cam_from_world`` of a camera at ``center_world`` looking at ``target_world``.
+
+    OpenCV camera axes: z along the viewing direction, x to the right of the image, y down
+    the image. Image x is horizontal (perpendicular to ``up_world``) and image y points as
+    much as possible against ``up_world``.
+
+    Parameters
+    ----------
+    center_world, target_world : (3,) float
+        The camera centre and the point it looks at, in the world frame, mm.
+    up_world : (3,) float
+        The world's up direction (any length).
+
+    Returns
+    -------
+    RigidTransform
+        ``cam_from_world``: the target lies on the camera's optical axis, at positive depth.
+
+    Raises
+    ------
+    ValueError
+        For non-finite input, a camera centre on the target, or a viewing direction parallel
+        to ``up_world`` (the image's roll is then undefined: choose another up).
+    """
+    c = check_shape("center_world", center_world, (3,))
+    z = check_shape("target_world", target_world, (3,)) - c
+    up = check_shape("up_world", up_world, (3,))
+    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(up))):
+        raise ValueError("look_at: centre, target and up must be finite")
+    dist = np.linalg.norm(z)
+    if dist == 0:
+        raise ValueError("look_at: the target is the camera centre")
+    z = z / dist
+    x = np.cross(z, up)
+    if not np.linalg.norm(x) > 1e-9 * np.linalg.norm(up):
+        raise ValueError("look_at: viewing direction parallel to up (or no up); choose another up")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])  # rows: camera axes in the world
+    return RigidTransform(R, -R @ c)

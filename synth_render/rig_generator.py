@@ -14,7 +14,7 @@ import numpy as np
 
 from calib.camera import Camera, DistortionModel
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
-from calib.transform import RigidTransform
+from calib.transform import look_at
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -75,22 +75,6 @@ class RigSpec:
         if look.size != 3:
             raise ValueError(f"look_at_mm: expected 3 numbers, got {self.look_at_mm}")
         object.__setattr__(self, "look_at_mm", tuple(float(v) for v in look))
-
-
-def look_at(center_world, target_world, up_world=(0.0, 0.0, 1.0)) -> RigidTransform:
-    """``cam_from_world`` of an OpenCV camera at ``center_world`` (3,) looking at
-    ``target_world`` (3,), with image y pointing as much as possible against ``up_world``."""
-    c = np.asarray(center_world, dtype=float)
-    z = np.asarray(target_world, dtype=float) - c
-    z /= np.linalg.norm(z)
-    up = np.asarray(up_world, dtype=float)
-    x = np.cross(z, up)
-    if np.linalg.norm(x) < 1e-9:
-        raise ValueError("look_at: viewing direction parallel to up; choose another up")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])  # rows: camera axes in world
-    return RigidTransform(R, -R @ c)
 
 
 def make_rig(spec: RigSpec) -> Rig:

@@ -1,11 +1,11 @@
-"""fit_similarity (Umeyama) and rotation_angle_deg."""
+"""fit_similarity (Umeyama), rotation_angle_deg and look_at."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from calib.transform import RigidTransform, fit_similarity, rotation_angle_deg
+from calib.transform import RigidTransform, fit_similarity, look_at, rotation_angle_deg
 
 
 def test_fit_similarity_recovers_random_similarities(rng):
@@ -32,3 +32,40 @@ def test_rotation_angle():
     a = RigidTransform.identity()
     b = RigidTransform.from_rvec(np.array([0.0, 0.0, np.radians(30.0)]), np.zeros(3))
     assert rotation_angle_deg(a, b) == pytest.approx(30.0)
+
+
+def test_look_at_puts_the_target_on_the_optical_axis(rng):
+    for _ in range(20):
+        centre = rng.normal(scale=1000, size=3)
+        target = rng.normal(scale=200, size=3)
+        T = look_at(centre, target)
+        assert np.linalg.det(T.rotation) == pytest.approx(1.0)
+        np.testing.assert_allclose(T.inverse().translation, centre, atol=1e-9)
+        p = T.apply(target)
+        np.testing.assert_allclose(p[:2], 0, atol=1e-9)
+        assert p[2] == pytest.approx(np.linalg.norm(target - centre))
+        # image x is horizontal, image y points down (against world z)
+        assert abs(T.rotation[0, 2]) < 1e-12 and T.rotation[1, 2] < 0
+
+
+def test_look_at_axes_for_a_known_view():
+    # at +x looking at the origin, z up: image x is world +y, image y is world -z
+    T = look_at([1000.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(T.rotation, [[0, 1, 0], [0, 0, -1], [-1, 0, 0]], atol=1e-15)
+    np.testing.assert_allclose(T.translation, [0, 0, 1000.0], atol=1e-12)
+    # another up: y up, looking down from above along -z
+    T = look_at([0.0, 0.0, 500.0], [0.0, 0.0, 0.0], up_world=(0.0, 2.0, 0.0))
+    np.testing.assert_allclose(T.rotation @ [0.0, 1.0, 0.0], [0, -1, 0], atol=1e-15)
+
+
+def test_look_at_rejects_degenerate_views():
+    with pytest.raises(ValueError, match="parallel to up"):
+        look_at([0, 0, 10], [0, 0, 0])
+    with pytest.raises(ValueError, match="parallel to up"):
+        look_at([0, 0, 10], [0, 0, 0], up_world=(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="target is the camera centre"):
+        look_at([1, 2, 3], [1, 2, 3])
+    with pytest.raises(ValueError, match="finite"):
+        look_at([np.nan, 0, 0], [0, 0, 0])
+    with pytest.raises(ValueError, match="target_world"):
+        look_at([0, 0, 10], [0, 0])

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from calib.rigfile import read_rig, write_rig
-from synth_render.rig_generator import RigSpec, look_at, make_rig
+from synth_render.rig_generator import RigSpec, make_rig
 
 
 def test_cameras_ring_the_volume_and_look_at_it():
@@ -35,5 +35,3 @@ def test_bad_rig_values():
         RigSpec(n_cameras=0)
     with pytest.raises(ValueError, match="distortion"):
         RigSpec(distortion=(0.1, 0.2))
-    with pytest.raises(ValueError, match="parallel to up"):
-        look_at([0, 0, 10], [0, 0, 0])
