@@ -1,7 +1,7 @@
 """The full reconstruction chain: frame-sets per second of ``recon.pipeline.reconstruct`` on a
 synthetic four-camera capture, against real time (120 Hz, four cameras).
 
-The capture: the seed's 7-marker right hand flexing and drifting ~1 m from four 1280×1024
+The capture: the paper's 7-marker right hand flexing and drifting ~1 m from four 1280×1024
 cameras (with lens distortion), drawn as anti-aliased discs with the test suite's
 ``tests.recon.synthetic`` helpers (exact area coverage, no renderer), 8-bit. Three cases: the
 frames in memory (``Capture.from_arrays``) with 2 workers and with 1, and the same frames as
@@ -12,7 +12,7 @@ the time goes. The 3D error is against the true marker centres.
 
     python -m benchmarks.bench_chain [--frames 240] [--repeats 3]
 
-Target (issue 4): faster than real time (120 frame-sets/s) on 2 cores with frames in memory;
+Target: faster than real time (120 frame-sets/s) on 2 cores with frames in memory;
 3D RMS error ≤ 0.05 mm.
 """
 
@@ -28,7 +28,7 @@ import numpy as np
 from benchmarks.record import machine_info, machine_line, markdown_table, record
 from benchmarks.timing import timed
 
-TITLE = "Full reconstruction chain against real time (issue 7)"
+TITLE = "Full reconstruction chain against real time"
 REAL_TIME_HZ = 120.0
 TARGET_RMS_MM = 0.05
 SIZE = (1280, 1024)
@@ -53,8 +53,9 @@ def _reconstruct(capture, rig, ms, workers: int):
 
 
 def _detect(capture, rig, workers: int):
+    from recon.capture_detect import detect_capture
     from recon.frames import Capture, open_capture
-    from recon.pipeline import ReconOptions, detect_capture
+    from recon.options import ReconOptions
 
     if not isinstance(capture, Capture):
         capture = open_capture(capture, rig.names)
@@ -161,7 +162,7 @@ def main(argv=None) -> int:
     body = (
         f"`python -m benchmarks.bench_chain --frames {args.frames} --repeats {args.repeats}`: "
         f"the whole of `recon.pipeline.reconstruct` on a {args.frames}-frame capture of the "
-        "seed's 7-marker hand from four 1280×1024 cameras at ~1 m (with distortion), discs "
+        "paper's 7-marker hand from four 1280×1024 cameras at ~1 m (with distortion), discs "
         "drawn analytically (8-bit). Frame-sets/s: median of the repeats ± half the range; "
         "one frame-set = the four cameras' images of one instant. Real time = 120 Hz.\n\n"
         f"{machine_line(raw['machine'])}\n\n{tab}\n"

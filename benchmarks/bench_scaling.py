@@ -56,11 +56,12 @@ def subset(rig, n: int):
 def recon_stage_times(rig, ms, frames: dict, T: int) -> dict:
     """Seconds per stage of a reconstruction of the first ``T`` frames of ``frames``."""
     from calib.triangulate import ViewGeometry
+    from recon.capture_detect import detect_capture
     from recon.frames import Capture
     from recon.gapfill import fill_gaps_spline
     from recon.label import label_tracks
     from recon.match import match_points
-    from recon.pipeline import ReconOptions, detect_capture
+    from recon.options import ReconOptions
     from recon.rigidfill import fill_gaps_rigid
     from recon.track import TrackOptions, link_tracks
     from recon.trajectory import Trajectory

@@ -1,7 +1,8 @@
 """``jcor reconstruct CAPTURE --rig rig.toml [--markers set.toml] -o trial.c3d``.
 
-Thin: argparse builds :class:`recon.pipeline.ReconOptions` and calls
-:func:`recon.pipeline.reconstruct`. Heavy imports happen inside :func:`run`.
+Thin: the arguments come from :class:`recon.options.ReconOptions` and
+:class:`recon.detect.DetectOptions` (their defaults and choices); argparse builds the options
+and calls :func:`recon.pipeline.reconstruct`. OpenCV is imported inside :func:`run`.
 """
 
 from __future__ import annotations
@@ -10,13 +11,18 @@ import argparse
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from jcor.options import add_option
+    from recon.detect import DetectOptions
+    from recon.markerset import BUILTIN_SETS, DEFAULT_SET
+    from recon.options import ReconOptions
+
     parser.add_argument("capture", help="capture folder: one image folder or video per camera")
     parser.add_argument("--rig", required=True, help="rig file (TOML, anipose-compatible)")
     parser.add_argument(
         "--markers",
         default=None,
-        help="marker-set TOML, or a built-in set: right_hand_7 (default), left_hand_7, "
-        "right_hand_four_finger",
+        help=f"marker-set TOML, or a built-in set: {', '.join(BUILTIN_SETS)} "
+        f"(default: {DEFAULT_SET})",
     )
     parser.add_argument(
         "-o",
@@ -26,42 +32,58 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="output trajectory (.c3d, .trc or .csv); repeat for several formats. A summary "
         "<stem>.summary.json is written beside the first",
     )
-    parser.add_argument(
-        "--strict", action="store_true", help="fail when cameras hold different numbers of frames"
+    add_option(
+        parser,
+        "--strict",
+        ReconOptions,
+        "strict",
+        help="fail when cameras hold different numbers of frames",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--rate",
+        ReconOptions,
+        "rate_hz",
         type=float,
-        default=None,
+        metavar="HZ",
         help="frame rate in Hz (default: the video's, or 120 for images)",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--max-gap",
-        type=int,
-        default=10,
-        help="longest gap in frames filled by the cubic spline (default 10)",
+        ReconOptions,
+        "max_gap_frames",
+        metavar="FRAMES",
+        help="longest gap in frames filled by the cubic spline",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--no-rigid-fill",
-        action="store_true",
+        ReconOptions,
+        "rigid_fill",
         help="do not fill hand markers from the other hand markers",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--threshold",
+        DetectOptions,
+        "threshold",
         type=float,
-        default=None,
+        metavar="GREY",
         help="blob threshold grey level (default: automatic per image)",
     )
-    parser.add_argument("--workers", type=int, default=2, help="detection processes (default 2)")
+    add_option(parser, "--workers", ReconOptions, "workers", help="parallel detection workers")
     parser.add_argument(
         "--labels",
         default=None,
         help="TOML with a user-labelled frame: frame = N and a [positions] table of "
         "MARKER = [x, y, z] in mm; overrides the automatic first-frame labelling",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--allow-missing-markers",
-        action="store_true",
+        ReconOptions,
+        "allow_missing_markers",
         help="write output even when some markers are never found",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -100,15 +122,17 @@ def run(args: argparse.Namespace) -> int:
     import logging
 
     from recon.detect import DetectOptions
-    from recon.pipeline import ReconOptions, reconstruct, write_result
+    from recon.options import ReconOptions
+    from recon.output import write_result
+    from recon.pipeline import reconstruct
 
     log = logging.getLogger("recon.cli")
     initial, frame = (None, 0) if args.labels is None else _labels(args.labels)
     options = ReconOptions(
         detect=DetectOptions(threshold=args.threshold),
-        max_gap_frames=args.max_gap,
-        rigid_fill=not args.no_rigid_fill,
-        rate_hz=args.rate,
+        max_gap_frames=args.max_gap_frames,
+        rigid_fill=args.rigid_fill,
+        rate_hz=args.rate_hz,
         strict=args.strict,
         workers=args.workers,
         progress=not args.no_progress,

@@ -36,6 +36,7 @@ __all__ = [
     "Capture",
     "SkippedFrame",
     "SourceKind",
+    "capture_rate_hz",
     "open_capture",
 ]
 
@@ -274,3 +275,19 @@ def check_image_size(image: np.ndarray, expected_wh: tuple[int, int], camera: st
             f"camera {camera}: image {where} is {w}×{h} px but the rig file says "
             f"{expected_wh[0]}×{expected_wh[1]}; check that the rig belongs to this capture"
         )
+
+
+def capture_rate_hz(cap: Capture) -> float | None:
+    """The frame rate of the first video of a capture (from its container), or None."""
+    for s in cap.streams:
+        if s.kind is SourceKind.VIDEO:
+            import cv2
+
+            v = cv2.VideoCapture(str(s.path))
+            try:
+                fps = float(v.get(cv2.CAP_PROP_FPS))
+            finally:
+                v.release()
+            if fps > 0:
+                return fps
+    return None

@@ -33,11 +33,19 @@ from jcor.errors import InputFileError
 from jcor.fileio import read_toml
 from jcor.shapes import check_shape
 
-__all__ = ["BUILTIN_SETS", "MarkerSet", "builtin_markerset", "default_markerset", "read_markerset"]
+__all__ = [
+    "BUILTIN_SETS",
+    "DEFAULT_SET",
+    "MarkerSet",
+    "builtin_markerset",
+    "default_markerset",
+    "read_markerset",
+]
 
 HAND_SEGMENT = "hand"
 _DIR = Path(__file__).resolve().parent / "markersets"
 BUILTIN_SETS = ("right_hand_7", "left_hand_7", "right_hand_four_finger")
+DEFAULT_SET = "right_hand_7"  # the paper's 7-marker right-hand set
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -172,5 +180,5 @@ def builtin_markerset(name: str) -> MarkerSet:
 
 
 def default_markerset() -> MarkerSet:
-    """The paper's 7-marker right-hand set."""
-    return builtin_markerset("right_hand_7")
+    """The paper's 7-marker right-hand set (:data:`DEFAULT_SET`)."""
+    return builtin_markerset(DEFAULT_SET)

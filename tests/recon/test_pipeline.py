@@ -8,10 +8,13 @@ import numpy as np
 import pytest
 
 from jcor.errors import InputFileError, JcorError
+from recon.capture_detect import detect_capture
 from recon.formats import read_trajectory
 from recon.frames import Capture
 from recon.markerset import builtin_markerset, default_markerset
-from recon.pipeline import ReconOptions, detect_capture, reconstruct, write_result
+from recon.options import ReconOptions
+from recon.output import write_result
+from recon.pipeline import reconstruct
 from tests.recon.synthetic import four_camera_rig, hand_motion, render_frames, write_capture
 
 OPT = ReconOptions(progress=False, workers=1)

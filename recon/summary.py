@@ -1,0 +1,138 @@
+"""What a reconstruction did to every frame, camera and marker: :class:`ReconSummary`.
+
+:func:`summarise` builds it from the stages' outputs; :meth:`ReconSummary.format` is the table
+``jcor reconstruct`` prints, and :meth:`ReconSummary.to_dict` the ``<stem>.summary.json``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from recon.frames import SkippedFrame
+
+__all__ = ["MarkerSummary", "ReconSummary", "summarise"]
+
+
+@dataclass(frozen=True)
+class MarkerSummary:
+    """Per-marker figures of a reconstruction (fractions of all frames)."""
+
+    name: str
+    measured: float
+    filled_rigid: int
+    filled_spline: int
+    missing: int
+    residual_mean_px: float
+    residual_max_px: float
+    views_mean: float
+
+
+@dataclass(frozen=True)
+class ReconSummary:
+    """What happened to every frame, camera and marker."""
+
+    n_frames: int
+    cameras: tuple[str, ...]
+    frame_counts: Mapping[str, int]
+    blobs_per_camera: Mapping[str, int]
+    points_per_frame_mean: float
+    markers: tuple[MarkerSummary, ...]
+    unlabelled_points: int
+    never_found: tuple[str, ...]
+    key_frame: int
+    skipped: tuple[SkippedFrame, ...]
+    partial_points: int = 0  # samples left out as partly hidden markers (see recon.label)
+    refuted_points: int = 0  # finger samples whose distances broke the learned finger geometry
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["skipped"] = [
+            {
+                "camera": s.camera,
+                "frame": s.frame,
+                "path": str(s.path) if s.path else None,
+                "reason": s.reason,
+            }
+            for s in self.skipped
+        ]
+        return d
+
+    def format(self) -> str:
+        """A plain-text table for the terminal."""
+        lines = [
+            f"{self.n_frames} frames, cameras {', '.join(self.cameras)}; "
+            f"{self.points_per_frame_mean:.1f} 3D points per frame; "
+            f"{self.unlabelled_points} unlabelled points; {self.partial_points} partly hidden "
+            f"and {self.refuted_points} implausible samples left as gaps; "
+            f"{len(self.skipped)} skipped images",
+            f"{'marker':<8} {'measured':>8} {'rigid':>6} {'spline':>6} {'missing':>7} "
+            f"{'res mean':>8} {'res max':>8} {'views':>5}",
+        ]
+        for m in self.markers:
+            lines.append(
+                f"{m.name:<8} {100 * m.measured:7.1f}% {m.filled_rigid:6d} {m.filled_spline:6d} "
+                f"{m.missing:7d} {m.residual_mean_px:8.3f} {m.residual_max_px:8.3f} "
+                f"{m.views_mean:5.2f}"
+            )
+        if self.never_found:
+            lines.append(f"never found: {', '.join(self.never_found)}")
+        for s in self.skipped[:20]:
+            lines.append(f"skipped: {s}")
+        if len(self.skipped) > 20:
+            lines.append(f"... and {len(self.skipped) - 20} more skipped images")
+        return "\n".join(lines)
+
+
+def summarise(
+    cap, ms, measured, traj, lab, frames, n_blobs, skipped, rigid, spline
+) -> ReconSummary:
+    """The summary of one reconstruction.
+
+    Parameters
+    ----------
+    cap : recon.frames.Capture
+    ms : recon.markerset.MarkerSet
+    measured, traj : recon.trajectory.Trajectory
+        Before and after gap filling.
+    lab : recon.label.Labelling
+    frames : sequence of recon.match.FramePoints
+    n_blobs : Mapping[str, int]
+        Blobs detected per camera over the capture.
+    skipped : sequence of SkippedFrame
+    rigid, spline : (T, M) bool
+        Samples filled by the rigid-body fill and by the spline.
+    """
+    T = cap.n_frames
+    rows = []
+    for m, name in enumerate(ms.markers):
+        ok = measured.valid[:, m]
+        res = measured.residuals[ok, m]
+        rows.append(
+            MarkerSummary(
+                name=name,
+                measured=float(ok.mean()),
+                filled_rigid=int(rigid[:, m].sum()),
+                filled_spline=int(spline[:, m].sum()),
+                missing=int((~traj.valid[:, m]).sum()),
+                residual_mean_px=float(res.mean()) if res.size else float("nan"),
+                residual_max_px=float(res.max()) if res.size else float("nan"),
+                views_mean=float(lab.n_views[ok, m].mean()) if ok.any() else 0.0,
+            )
+        )
+    return ReconSummary(
+        n_frames=T,
+        cameras=cap.names,
+        frame_counts=dict(cap.frame_counts),
+        blobs_per_camera=n_blobs,
+        points_per_frame_mean=float(np.mean([len(f) for f in frames])) if frames else 0.0,
+        markers=tuple(rows),
+        unlabelled_points=lab.unlabelled_points,
+        never_found=lab.never_found,
+        key_frame=lab.key_frame,
+        skipped=tuple(skipped),
+        partial_points=lab.partial_points,
+        refuted_points=lab.refuted_points,
+    )
