@@ -11,7 +11,8 @@ Modules: ``camera`` (Camera, DistortionModel), ``transform`` (RigidTransform,
 fit_similarity, look_at), ``rig`` (Rig, RigMetadata), ``rigfile`` (read_rig, write_rig),
 ``board`` (Board), ``wand`` (Wand, read_wand, label_wand_points), ``intrinsics``,
 ``extrinsics``, ``bundle`` (pycolmap bundle adjustment), ``world``, ``quality``,
-``calibrate`` (calibrate_board, calibrate_wand) and ``cli`` (``jcor calibrate``).
+``calibrate`` (calibrate_board, calibrate_wand), ``compare`` (align_rigs,
+calibration_errors: one calibration against a reference rig) and ``cli`` (``jcor calibrate``).
 
 This package imports nothing at import time beyond the standard library; every module imports
 numpy, and OpenCV and pycolmap are imported inside the functions that need them.

@@ -1,10 +1,10 @@
 """Comparing each stage of the chain with the synthetic truth.
 
-- :func:`align_rigs`: the rigid transform (and, separately, the scale) that best maps a
-  calibrated rig's world frame onto the true one, from the camera centres and points along
-  their optical axes. A calibration is free to choose its own world frame, so errors are
-  compared after aligning that gauge away (and the scale error is reported, not aligned).
-- :func:`calibration_errors`: per camera, pose error (deg, mm) and focal-length error (%).
+- :func:`align_rigs` and :func:`calibration_errors` (with :class:`RigAlignment` and
+  :class:`CameraError`): the calibrated rig against the true one, per camera pose error (deg,
+  mm) and focal-length error (%), after the calibration's own choice of world frame is
+  aligned away (the scale error is reported, not aligned). They are :mod:`calib.compare`'s,
+  re-exported here; they compare any two calibrations of the same cameras.
 - :func:`marker_errors`: reconstructed 3D markers against the true tracks.
 - :func:`centre_errors`: estimated joint-centre tracks against the true ones, in {w}.
 
@@ -17,70 +17,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.rig import Rig
-from calib.transform import RigidTransform, fit_similarity, rotation_angle_deg
+from calib.compare import CameraError, RigAlignment, align_rigs, calibration_errors
 from jcor.shapes import check_shape
 
-AXIS_POINT_MM = 500.0  # how far along each optical axis the second alignment point lies
-
-
-@dataclass(frozen=True)
-class RigAlignment:
-    """``true_from_est`` maps the calibrated world into the true one (rigid, from the camera
-    centres and points along the optical axes); ``scale`` is the similarity fit's scale of the
-    camera centres alone (1 for a perfect scale)."""
-
-    true_from_est: RigidTransform
-    scale: float
-
-
-def _anchor_points(rig: Rig) -> np.ndarray:
-    pts = []
-    for cam in rig.cameras:
-        world_from_cam = cam.cam_from_world.inverse()
-        pts.append(world_from_cam.apply(np.zeros(3)))
-        pts.append(world_from_cam.apply(np.array([0.0, 0.0, AXIS_POINT_MM])))
-    return np.array(pts)
-
-
-def align_rigs(estimated: Rig, true: Rig) -> RigAlignment:
-    """Align ``estimated``'s world frame to ``true``'s (cameras matched by name)."""
-    est = Rig(cameras=tuple(estimated.camera(n) for n in true.names), metadata=estimated.metadata)
-    src, dst = _anchor_points(est), _anchor_points(true)
-    _, rigid = fit_similarity(src, dst, with_scale=False)
-    scale, _ = fit_similarity(src[::2], dst[::2], with_scale=True)  # the camera centres
-    return RigAlignment(rigid, scale)
-
-
-@dataclass(frozen=True)
-class CameraError:
-    name: str
-    rotation_deg: float
-    position_mm: float
-    focal_pct: float
-
-
-def calibration_errors(estimated: Rig, true: Rig, alignment: RigAlignment) -> list[CameraError]:
-    """Pose and focal-length errors of each camera after the gauge alignment."""
-    est_from_true = alignment.true_from_est.inverse()
-    out = []
-    for true_cam in true.cameras:
-        cam = estimated.camera(true_cam.name)
-        cam_from_true = cam.cam_from_world @ est_from_true
-        pos = np.linalg.norm(
-            cam_from_true.inverse().translation - true_cam.cam_from_world.inverse().translation
-        )
-        f_est = (cam.K[0, 0] + cam.K[1, 1]) / 2
-        f_true = (true_cam.K[0, 0] + true_cam.K[1, 1]) / 2
-        out.append(
-            CameraError(
-                name=true_cam.name,
-                rotation_deg=rotation_angle_deg(cam_from_true, true_cam.cam_from_world),
-                position_mm=float(pos),
-                focal_pct=float(100 * (f_est - f_true) / f_true),
-            )
-        )
-    return out
+__all__ = [
+    "CameraError",
+    "MarkerError",
+    "RigAlignment",
+    "align_rigs",
+    "calibration_errors",
+    "centre_errors",
+    "marker_errors",
+]
 
 
 @dataclass(frozen=True)

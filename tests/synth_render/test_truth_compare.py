@@ -1,61 +1,35 @@
+"""Marker and joint-centre errors against the truth (the rig alignment is calib.compare's)."""
+
 import dataclasses
 
 import numpy as np
-import pytest
 
+import calib.compare
 from calib.rig import Rig
 from calib.transform import RigidTransform
+from synth_render import truth_compare
 from synth_render.rig_generator import RigSpec, make_rig
-from synth_render.truth_compare import (
-    align_rigs,
-    calibration_errors,
-    centre_errors,
-    marker_errors,
-)
+from synth_render.truth_compare import align_rigs, centre_errors, marker_errors
 
 
-def _moved(rig: Rig, world2_from_world: RigidTransform, scale: float = 1.0) -> Rig:
-    """The same cameras described in another world frame (and optionally scaled)."""
-    world_from_world2 = world2_from_world.inverse()
-    cams = []
-    for cam in rig.cameras:
-        c = cam.cam_from_world @ world_from_world2
-        cams.append(
-            dataclasses.replace(
-                cam, cam_from_world=RigidTransform(c.rotation, c.translation * scale)
-            )
-        )
-    return Rig(cameras=tuple(cams), metadata=rig.metadata)
+def test_rig_comparison_is_calibs():
+    for name in ("align_rigs", "calibration_errors", "RigAlignment", "CameraError"):
+        assert getattr(truth_compare, name) is getattr(calib.compare, name)
 
 
-def test_alignment_removes_the_gauge_exactly(rng):
+def test_marker_errors_after_the_gauge_alignment(rng):
     true = make_rig(RigSpec())
     gauge = RigidTransform.from_rvec(rng.normal(size=3), rng.normal(scale=300, size=3))
-    est = _moved(true, gauge)
+    est = Rig(
+        cameras=tuple(
+            dataclasses.replace(cam, cam_from_world=cam.cam_from_world @ gauge.inverse())
+            for cam in true.cameras
+        )
+    )
     al = align_rigs(est, true)
-    assert al.scale == pytest.approx(1.0, abs=1e-12)
-    errs = calibration_errors(est, true, al)
-    assert max(e.rotation_deg for e in errs) < 1e-9
-    assert max(e.position_mm for e in errs) < 1e-9
     pts = rng.normal(scale=100, size=(5, 2, 3))
     merr = marker_errors(["a", "b"], gauge.apply(pts), pts, al)
     assert max(m.rms_mm for m in merr) < 1e-9 and merr[0].coverage == 1.0
-
-
-def test_known_errors_are_measured(rng):
-    true = make_rig(RigSpec())
-    cams = list(true.cameras)
-    bump = RigidTransform.from_rvec([0.0, np.deg2rad(0.5), 0.0], [0.0, 0.0, 0.0])
-    K = cams[0].K.copy()
-    K[0, 0] *= 1.01
-    K[1, 1] *= 1.01
-    cams[0] = dataclasses.replace(cams[0], cam_from_world=bump @ cams[0].cam_from_world, K=K)
-    est = Rig(cameras=tuple(cams), metadata=true.metadata)
-    errs = calibration_errors(est, true, align_rigs(est, true))
-    assert errs[0].focal_pct == pytest.approx(1.0, abs=1e-9)
-    assert 0.3 < errs[0].rotation_deg < 0.6  # the alignment spreads part of it over the rig
-    scaled = _moved(true, RigidTransform.identity(), scale=1.002)
-    assert align_rigs(scaled, true).scale == pytest.approx(1 / 1.002, rel=1e-9)
 
 
 def test_centre_errors_are_planar_rms():
