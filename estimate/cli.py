@@ -16,6 +16,11 @@ log = logging.getLogger(__name__)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from estimate.optimize import Bounds, SolverOptions
+    from estimate.trial import EstimateOptions
+    from jcor.options import add_option
+    from recon.options import ReconOptions
+
     parser.add_argument(
         "trials",
         nargs="+",
@@ -23,57 +28,60 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="TRIAL",
         help="marker trajectories (.c3d, .trc, .csv), one flexion-extension trial each, in mm",
     )
-    parser.add_argument(
-        "--hand",
-        choices=("right", "left"),
-        default="right",
-        help="which hand (default: right); checked against the data",
+    add_option(
+        parser, "--hand", EstimateOptions, "hand", help="which hand; checked against the data"
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--model",
-        choices=("paper", "consistent"),
-        default="consistent",
-        help="joint-centre model (default: consistent; paper = the seed's, biased by up to ~1 mm)",
+        SolverOptions,
+        "model",
+        help="joint-centre model: consistent, or paper (the paper's own, biased by up to ~1 mm)",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--mcp-reference",
-        choices=("axis", "mid"),
-        default="axis",
-        help="direction proximal of MCP: the wrist frame's -y axis (default) "
-        "or the line to the wrist midpoint",
+        SolverOptions,
+        "mcp_reference",
+        help="direction proximal of MCP: the wrist frame's -y axis, or the line to the wrist "
+        "midpoint",
     )
     parser.add_argument("--json", type=Path, metavar="OUT", help="write results as JSON")
     parser.add_argument(
         "--plot", type=Path, metavar="DIR", help="write Fig. 3 and the link-length figure per trial"
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--max-gap",
-        type=int,
-        default=10,
+        ReconOptions,
+        "max_gap_frames",
         metavar="FRAMES",
-        help="fill gaps up to this many frames with a cubic spline (default: 10; 0: no filling)",
+        help="fill gaps up to this many frames with a cubic spline (0: no filling)",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--thickness",
-        type=float,
+        Bounds,
+        "thickness_mm",
         nargs=3,
         metavar=("DIP", "PIP", "MCP"),
-        default=(12.0, 16.0, 22.0),
-        help="upper bounds of |d_1..3| in mm (default: 12 16 22)",
+        help="upper bounds of |d_1..3| in mm",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--finger-length",
-        type=float,
-        default=120.0,
+        Bounds,
+        "finger_length_mm",
         metavar="MM",
-        help="upper bound of every |L_i| in mm (default: 120)",
+        help="upper bound of every |L_i| in mm",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--min-flexion-range",
-        type=float,
-        default=15.0,
+        EstimateOptions,
+        "min_flexion_range_deg",
         metavar="DEG",
-        help="a joint flexing less than this is reported as not identifiable (default: 15)",
+        help="a joint flexing less than this is reported as not identifiable",
     )
     parser.add_argument(
         "--convert-units",
@@ -83,7 +91,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from estimate.link_models import LinkModel, McpReference
     from estimate.optimize import Bounds, SolverOptions
     from estimate.table import trial_table
     from estimate.trial import EstimateOptions, estimate_trial
@@ -94,19 +101,21 @@ def run(args: argparse.Namespace) -> int:
     options = EstimateOptions(
         hand=args.hand,
         solver=SolverOptions(
-            model=LinkModel(args.model),
-            mcp_reference=McpReference(args.mcp_reference),
-            bounds=Bounds(thickness_mm=tuple(args.thickness), finger_length_mm=args.finger_length),
+            model=args.model,
+            mcp_reference=args.mcp_reference,
+            bounds=Bounds(
+                thickness_mm=tuple(args.thickness_mm), finger_length_mm=args.finger_length_mm
+            ),
         ),
-        min_flexion_range_deg=args.min_flexion_range,
+        min_flexion_range_deg=args.min_flexion_range_deg,
     )
     names = options.finger_markers + options.hand_markers
     results, failed = [], []
     for path in args.trials:
         try:
             traj = read_trajectory(path, markers=names, convert_units=args.convert_units)
-            if args.max_gap > 0:
-                gaps = fill_gaps_spline(traj, max_gap_frames=args.max_gap)
+            if args.max_gap_frames > 0:
+                gaps = fill_gaps_spline(traj, max_gap_frames=args.max_gap_frames)
                 traj = gaps.trajectory
                 if gaps.filled:
                     log.info(
@@ -123,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
                         gap.start + traj.first_frame,
                         gap.stop - 1 + traj.first_frame,
                         gap.length,
-                        args.max_gap,
+                        args.max_gap_frames,
                     )
             result = estimate_trial(traj, options, name=path.stem)
         except (JcorError, ValueError, OSError) as exc:
