@@ -7,6 +7,8 @@ from pathlib import Path
 
 from synth_render.validate_cli import add_common
 
+DEMO_TRIALS = 3  # fewer than jcor validate runs, so that the demo takes under a minute
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -17,7 +19,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="output folder (default: ./jcor-demo)",
     )
-    add_common(parser, trials=3)
+    add_common(parser, trials=DEMO_TRIALS)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,14 +33,14 @@ def run(args: argparse.Namespace) -> int:
         scene = load_scene(path)
     print(
         "jcor demo: rendering a four-camera capture, calibrating from its wand images, "
-        f"reconstructing {args.trials} trials and estimating their joint centres"
+        f"reconstructing {args.n_trials} trials and estimating their joint centres"
     )
     code = run_and_report(
         scene, "built-in demo scene (synth_render/scenes/demo.toml)", args.output, args
     )
     print(
-        "The targets are issue 6's, set for the default 1280×1024 validation scene; the demo's "
-        "640×512 images give a coarser rig. For the full check run: jcor validate "
-        "synth_render/scenes/default.toml -o val/"
+        "The targets are the validation targets for the 1280×1024 default scene; on the built-in "
+        "demo scene (640×512) they are indicative, since its small images give a coarser rig. "
+        "For the full check run: jcor validate synth_render/scenes/default.toml -o val/"
     )
     return code

@@ -22,12 +22,15 @@ import logging
 import os
 import time
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 
 import numpy as np
 
 from calib.rig import Rig
+from estimate.link_models import LinkModel
 from jcor.errors import JcorError
+from recon.detect import CentroidFit
 from synth_render.scene import CaptureSpec, Scene
 from synth_render.truth_compare import (
     CameraError,
@@ -41,7 +44,7 @@ from synth_render.truth_compare import (
 
 log = logging.getLogger(__name__)
 
-MODELS = ("consistent", "paper")
+MODELS = (LinkModel.CONSISTENT, LinkModel.PAPER)  # the one that has targets first
 TRIAL_SEED_STRIDE = 1000  # trial k renders with seed scene.seed + k * stride
 
 
@@ -59,6 +62,13 @@ class Targets:
     L_mm: float = 0.1
 
 
+class CalibrationTarget(StrEnum):
+    """What the validation calibrates the rig from."""
+
+    WAND = "wand"  # board intrinsics, then the rig from the wand (its lengths fix the scale)
+    BOARD = "board"  # the board capture alone
+
+
 @dataclass(frozen=True, kw_only=True)
 class ValidationOptions:
     """How :func:`run_validation` runs.
@@ -67,7 +77,7 @@ class ValidationOptions:
     ----------
     n_trials : int
         Flexion trials of the one subject.
-    calibration : {"wand", "board"}
+    calibration : CalibrationTarget
         ``wand``: intrinsics from the board capture, then the rig from the wand (its
         inter-marker distances fix the scale). ``board``: the board capture alone.
     fix_k3 : bool
@@ -76,26 +86,26 @@ class ValidationOptions:
     refine_intrinsics : bool
         Let the wand bundle adjustment refine focal length and distortion. Off by default:
         with a wand waved through a small volume, focal length and depth trade off.
-    centroid_fit : str
-        The trials' blob centroid (``recon.detect.CentroidFit``): ``weighted`` (default, best
-        for whole markers) or ``circle`` / ``ellipse`` (robust to markers the skin half hides).
+    centroid_fit : CentroidFit
+        The trials' blob centroid: ``weighted`` (best for whole markers) or ``circle`` /
+        ``ellipse`` (robust to markers the skin half hides).
     progress : bool
     targets : Targets
     """
 
     n_trials: int = 5
-    calibration: str = "wand"
+    calibration: CalibrationTarget = CalibrationTarget.WAND
     fix_k3: bool = True
     refine_intrinsics: bool = False
-    centroid_fit: str = "weighted"
+    centroid_fit: CentroidFit = CentroidFit.WEIGHTED
     progress: bool = False
     targets: Targets = field(default_factory=Targets)
 
     def __post_init__(self) -> None:
         if self.n_trials < 1:
             raise ValueError(f"n_trials: must be ≥ 1, got {self.n_trials}")
-        if self.calibration not in ("wand", "board"):
-            raise ValueError(f"calibration: 'wand' or 'board', got {self.calibration!r}")
+        object.__setattr__(self, "calibration", CalibrationTarget(self.calibration))
+        object.__setattr__(self, "centroid_fit", CentroidFit(self.centroid_fit))
 
 
 @dataclass(frozen=True)
@@ -162,7 +172,7 @@ def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: Validat
     board_result = calibrate_board(
         board, obs, sizes, names, options=CalibrationOptions(origin="board", fix_k3=opts.fix_k3)
     )
-    if opts.calibration == "board":
+    if opts.calibration is CalibrationTarget.BOARD:
         return board_result
     wand = read_wand(cal_dir / "wand.toml")
     capture = open_capture(cal_dir / "wand", names)
@@ -198,7 +208,7 @@ def run_validation(
     from calib.rigfile import read_rig, write_rig
     from estimate.optimize import SolverOptions
     from estimate.trial import EstimateOptions, estimate_trial
-    from recon.detect import CentroidFit, DetectOptions
+    from recon.detect import DetectOptions
     from recon.formats import read_trajectory, write_trajectory
     from recon.markerset import builtin_markerset
     from recon.pipeline import ReconOptions, reconstruct
@@ -209,7 +219,7 @@ def run_validation(
     timings: dict[str, float] = {}
     if scene.captures.board_frames < 3:
         raise JcorError("validate: the scene needs [captures] board_frames ≥ 3 for intrinsics")
-    if opts.calibration == "wand" and scene.captures.wand_frames < 10:
+    if opts.calibration is CalibrationTarget.WAND and scene.captures.wand_frames < 10:
         raise JcorError("validate: a wand calibration needs [captures] wand_frames ≥ 10")
 
     t0 = time.perf_counter()
@@ -252,7 +262,7 @@ def run_validation(
 
         t0 = time.perf_counter()
         try:
-            detect = DetectOptions(fit=CentroidFit(opts.centroid_fit))
+            detect = DetectOptions(fit=opts.centroid_fit)
             rec = reconstruct(
                 cap.trial, calib.rig, markerset, ReconOptions(detect=detect, progress=opts.progress)
             )
@@ -317,7 +327,7 @@ def run_validation(
             "%s: 3D marker RMS %.3f mm; consistent |d| error %s",
             name,
             trials[-1].marker_rms_mm,
-            outcomes["consistent"].d_error_mm,
+            outcomes[LinkModel.CONSISTENT].d_error_mm,
         )
     wand_err = None
     if calib.report.wand_length_error_mean_mm is not None:

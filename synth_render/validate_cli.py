@@ -6,26 +6,35 @@ import argparse
 from pathlib import Path
 
 
-def add_common(parser: argparse.ArgumentParser, *, trials: int) -> None:
-    parser.add_argument(
+def add_common(parser: argparse.ArgumentParser, *, trials: int | None = None) -> None:
+    """The options ``jcor validate`` and ``jcor demo`` share; ``trials`` overrides the default
+    number of trials (the demo runs fewer)."""
+    from jcor.options import add_option
+    from synth_render.validate import ValidationOptions
+
+    add_option(
+        parser,
         "--trials",
-        type=int,
-        default=trials,
+        ValidationOptions,
+        "n_trials",
+        **({} if trials is None else {"default": trials}),
         metavar="N",
-        help=f"flexion trials of the one subject (default: {trials})",
+        help="flexion trials of the one subject",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--calibration",
-        choices=("wand", "board"),
-        default="wand",
-        help="wand: board intrinsics, then the wand (default); board: board only",
+        ValidationOptions,
+        "calibration",
+        help="wand: board intrinsics, then the wand; board: board only",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--centroid-fit",
-        choices=("weighted", "circle", "ellipse"),
-        default="weighted",
-        help="blob centroid for the trials: weighted (default, whole markers) "
-        "or circle/ellipse (robust to markers the skin half hides)",
+        ValidationOptions,
+        "centroid_fit",
+        help="blob centroid for the trials: weighted (whole markers) or circle/ellipse "
+        "(robust to markers the skin half hides)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -40,15 +49,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="output folder (renders, rigs, tracks, report.md, validation.json)",
     )
-    add_common(parser, trials=5)
+    add_common(parser)
 
 
 def print_summary(validation) -> None:
+    from estimate.link_models import LinkModel
     from synth_render.validation_report import comparison_table, diagnosis, stage_summary
 
-    print(comparison_table(validation, "consistent"))
+    print(comparison_table(validation, LinkModel.CONSISTENT))
     print()
-    print(comparison_table(validation, "paper"))
+    print(comparison_table(validation, LinkModel.PAPER))
     print()
     for row in stage_summary(validation):
         verdict = {True: "met", False: "MISSED", None: "reported"}[row["met"]]
@@ -62,7 +72,7 @@ def run_and_report(scene, source: str, out: Path, args) -> int:
     from synth_render.validation_report import write_report
 
     options = ValidationOptions(
-        n_trials=args.trials,
+        n_trials=args.n_trials,
         calibration=args.calibration,
         centroid_fit=args.centroid_fit,
         progress=not args.no_progress,

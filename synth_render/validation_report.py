@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from estimate.link_models import LinkModel
 from jcor.fileio import atomic_path, json_ready, write_json, write_text_atomic
 from synth_render.validate import MODELS, Validation
 
@@ -41,7 +42,7 @@ def stage_summary(v: Validation) -> list[dict]:
     for model in MODELS:
         d = _max_abs(e for tr in v.trials for e in tr.models[model].d_error_mm)
         L = _max_abs(e for tr in v.trials for e in tr.models[model].L_error_mm)
-        target = model == "consistent"
+        target = model is LinkModel.CONSISTENT
         rows.append(
             {
                 "stage": f"joint centres ({model}): max |d| error",
@@ -70,7 +71,7 @@ def diagnosis(v: Validation) -> str:
     if not missed:
         return "Every target is met."
     est_only = _max_abs(
-        e for tr in v.trials for e in tr.models["consistent"].d_error_from_true_markers_mm
+        e for tr in v.trials for e in tr.models[LinkModel.CONSISTENT].d_error_from_true_markers_mm
     )
     parts = [f"Missed: {', '.join(missed)}."]
     if any(s.startswith("calibration") for s in missed):
@@ -99,7 +100,7 @@ def _table(header, rows) -> str:
     return "\n".join(lines)
 
 
-def comparison_table(v: Validation, model: str = "consistent") -> str:
+def comparison_table(v: Validation, model: LinkModel = LinkModel.CONSISTENT) -> str:
     """The paper's Table 1 for one model, with the truth and the error, as plain text."""
     head = f"{'':<12}" + "".join(
         f"{c:>9}" for c in ("|d1|", "|d2|", "|d3|", "|L1|", "|L2|", "|L3|")
@@ -280,7 +281,10 @@ never from the true rig.
 
 ## Verdict
 
-{_table(["stage", "result", "target", ""], stage_rows)}
+Targets: the validation targets for the 1280×1024 default scene
+(`synth_render/scenes/default.toml`); on a smaller scene they are indicative.
+
+{_table(["stage", "result", "validation target", ""], stage_rows)}
 
 {diagnosis(v)}
 
@@ -303,12 +307,12 @@ world frame onto the true one:
 ## 3. Joint centres
 
 The paper's Table 1 for each model, with the truth. The `paper` model's error is its bias
-(MATH.md), shown here, not hidden.
+(jcor's docs/method.md explains it), shown here, not hidden.
 
 ```
-{comparison_table(v, "consistent")}
+{comparison_table(v, LinkModel.CONSISTENT)}
 
-{comparison_table(v, "paper")}
+{comparison_table(v, LinkModel.PAPER)}
 ```
 
 Joint-centre position error over time (RMS over frames, mean over trials, in the wrist frame):
