@@ -1,4 +1,4 @@
-"""Triangulation: jcor's ``recon.triangulate`` against aniposelib's ``CameraGroup.triangulate``,
+"""Triangulation: jcor's ``calib.triangulate`` against aniposelib's ``CameraGroup.triangulate``,
 Pose2Sim's ``weighted_triangulation`` and OpenCV's ``cv2.triangulatePoints`` (two views), on
 the same observations, in one run.
 
