@@ -1,11 +1,13 @@
 """Rig calibration: jcor against OpenCV 5's ``calibrateMultiview`` and aniposelib's
 ``CameraGroup.calibrate_rows``, side by side on one synthetic four-camera ChArUco capture.
 
-The capture is the test suite's synthetic truth (four 1280×1024 cameras in a ring, a 9×7
-ChArUco board of 60 mm squares, corners projected with cv2.projectPoints plus 0.1 px noise).
-Only whole-board views are kept, since calibrateMultiview needs them; every tool gets the same
-corners. The pose error is measured after aligning the gauge (rigid Umeyama on the camera
-centres). aniposelib runs in its own venv (it pulls a non-headless OpenCV):
+The capture is the synthetic truth of ``synth_render.fixtures``, as in the test suite (four
+1280×1024 cameras in a ring, a 9×7 ChArUco board of 60 mm squares, corners projected with
+cv2.projectPoints plus 0.1 px noise). Only whole-board views are kept, since
+calibrateMultiview needs them; every tool gets the same corners. The pose error is measured
+after aligning the gauge (``calib.compare.align_rigs``: a rigid fit to the camera centres and
+points along their optical axes). aniposelib runs in its own venv (it pulls a non-headless
+OpenCV):
 
     python -m venv /tmp/anipose-venv && /tmp/anipose-venv/bin/pip install aniposelib
     python -m benchmarks.bench_calib [--frames 150] [--anipose-python /tmp/anipose-venv/bin/python]
@@ -30,8 +32,10 @@ from benchmarks.record import machine_info, machine_line, markdown_table, record
 from calib.board import Board
 from calib.calibrate import calibrate_board
 from calib.camera import Camera
+from calib.compare import calibration_errors
 from calib.transform import RigidTransform
-from tests.calib.synthetic import board_observations, pose_errors, ring_cameras
+from synth_render.fixtures.observations import board_observations
+from synth_render.fixtures.rigs import ring_cameras
 
 BOARD = "charuco:9x7:60:45:DICT_5X5_100"
 
@@ -196,7 +200,9 @@ def main(argv=None) -> int:
         for _ in range(repeats):
             dt, rms, est = fn()
             times.append(dt)
-        err = pose_errors(est, cams, with_scale=False)
+        err = calibration_errors(est, cams)
+        rot = np.array([e.rotation_deg for e in err])
+        pos = np.array([e.position_mm for e in err])
         f_err = max(abs(e.K[0, 0] / t.K[0, 0] - 1) for e, t in zip(est, cams, strict=True))
         t_med = float(np.median(times))
         spread = 0.5 * (max(times) - min(times))
@@ -205,16 +211,16 @@ def main(argv=None) -> int:
                 name,
                 f"{t_med:.2f} ± {spread:.2f}",
                 f"{rms:.3f}",
-                f"{err.rotation_deg.max():.3f}",
-                f"{err.position_mm.max():.2f}",
+                f"{rot.max():.3f}",
+                f"{pos.max():.2f}",
                 f"{100 * f_err:.3f}",
             ]
         )
         raw["methods"][name] = {
             "time_s": times,
             "rms_px": rms,
-            "rotation_deg": err.rotation_deg.tolist(),
-            "position_mm": err.position_mm.tolist(),
+            "rotation_deg": rot.tolist(),
+            "position_mm": pos.tolist(),
             "focal_rel": f_err,
         }
         print(" | ".join(rows[-1]), flush=True)

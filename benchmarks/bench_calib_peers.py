@@ -26,7 +26,8 @@ def make_capture(n_frames: int, noise_px: float, seed: int):
     """As ``bench_calib.make_capture``, with the noise as a parameter."""
     from benchmarks.bench_calib import BOARD
     from calib.board import Board
-    from tests.calib.synthetic import board_observations, ring_cameras
+    from synth_render.fixtures.observations import board_observations
+    from synth_render.fixtures.rigs import ring_cameras
 
     rng = np.random.default_rng(seed)
     cams = ring_cameras()
@@ -40,7 +41,7 @@ def make_capture(n_frames: int, noise_px: float, seed: int):
 
 def run(n_frames: int, noises, repeats: int, anipose_python: str | None, seed: int = 3) -> dict:
     from benchmarks.bench_calib import run_anipose, run_jcor, run_opencv
-    from tests.calib.synthetic import pose_errors
+    from calib.compare import calibration_errors
 
     out = {"frames": n_frames, "repeats": repeats, "cases": []}
     for noise in noises:
@@ -60,7 +61,7 @@ def run(n_frames: int, noises, repeats: int, anipose_python: str | None, seed: i
             except Exception as exc:  # a peer that fails is reported, not fatal
                 out["cases"].append({"noise_px": noise, "method": name, "error": str(exc)[:300]})
                 continue
-            err = pose_errors(est, cams, with_scale=False)
+            err = calibration_errors(est, cams)
             f_err = max(abs(e.K[0, 0] / t.K[0, 0] - 1) for e, t in zip(est, cams, strict=True))
             out["cases"].append(
                 {
@@ -69,8 +70,8 @@ def run(n_frames: int, noises, repeats: int, anipose_python: str | None, seed: i
                     "views": int(np.isfinite(obs).all(axis=(-1, -2)).sum()),
                     "time_s": times,
                     "rms_px": float(rms),
-                    "rotation_deg": float(err.rotation_deg.max()),
-                    "position_mm": float(err.position_mm.max()),
+                    "rotation_deg": max(e.rotation_deg for e in err),
+                    "position_mm": max(e.position_mm for e in err),
                     "focal_rel": float(f_err),
                 }
             )

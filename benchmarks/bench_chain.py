@@ -2,8 +2,8 @@
 synthetic four-camera capture, against real time (120 Hz, four cameras).
 
 The capture: the paper's 7-marker right hand flexing and drifting ~1 m from four 1280×1024
-cameras (with lens distortion), drawn as anti-aliased discs with the test suite's
-``tests.recon.synthetic`` helpers (exact area coverage, no renderer), 8-bit. Three cases: the
+cameras (with lens distortion), drawn as anti-aliased discs by ``synth_render.fixtures``
+(exact area coverage, no renderer), 8-bit. Three cases: the
 frames in memory (``Capture.from_arrays``) with 2 workers and with 1, and the same frames as
 PNG files in a temporary capture folder (decoding included). Each run is the whole of
 ``reconstruct``: detection, undistortion, matching and triangulation, tracking, labelling and
@@ -38,12 +38,14 @@ F_PX = 1800.0
 def make_capture(n_frames: int):
     """(rig, marker set, (T, M, 3) truth mm, camera -> list of uint8 images)."""
     from recon.markerset import default_markerset
-    from tests.recon.synthetic import four_camera_rig, hand_motion, render_frames
+    from synth_render.fixtures.hands import hand_motion
+    from synth_render.fixtures.images import disc_frames
+    from synth_render.fixtures.rigs import four_camera_rig
 
     rig = four_camera_rig(size=SIZE, f_px=F_PX)
     ms = default_markerset()
     X = hand_motion(ms, n_frames)
-    return rig, ms, X, render_frames(rig, X, ms.diameters_mm)
+    return rig, ms, X, disc_frames(rig, X, ms.diameters_mm)
 
 
 def _reconstruct(capture, rig, ms, workers: int):
@@ -66,7 +68,7 @@ def run(n_frames: int, repeats: int) -> dict:
     import cv2
 
     from recon.frames import Capture
-    from tests.recon.synthetic import write_capture
+    from synth_render.fixtures.images import write_capture
 
     rig, ms, X, frames = make_capture(n_frames)
     out = {"frames": n_frames, "cameras": len(rig.cameras), "repeats": repeats, "cases": {}}

@@ -1,8 +1,8 @@
 """Marker detection: jcor's ``recon.detect.detect_blobs`` against OpenCV's
 ``SimpleBlobDetector`` on the same synthetic 1280×1024 8-bit images, in one run.
 
-Each image holds anti-aliased discs (exact area coverage, drawn by the test suite's
-``tests.recon.synthetic.disc_image``) of 4-12 px diameter at random subpixel centres, at least
+Each image holds anti-aliased discs with exact area coverage
+(``synth_render.fixtures.images.disc_image``), 4-12 px across, at random subpixel centres, at least
 30 px apart. Two cases: noise-free on a black background (issue 4's accuracy target), and
 sensor noise (σ = 2 grey levels) on a grey-20 background. A detection matches a true centre
 when it lies within 2 px; the centroid error is measured on matches. Both detectors run on one
@@ -41,7 +41,7 @@ CASES = {
 
 def make_images(n_images: int, n_markers: int, case: dict, seed: int):
     """(images, centres (n_images, M, 2), diameters (n_images, M)) with known truth."""
-    from tests.recon.synthetic import disc_image
+    from synth_render.fixtures.images import disc_image
 
     rng = np.random.default_rng(seed)
     w, h = SIZE

@@ -93,7 +93,7 @@ def cpu_table(raw: dict) -> str:
 def accuracy_by_size(n_images: int, n_markers: int, seed: int = 11) -> list[dict]:
     """Centroid error of ``detect_blobs`` on noise-free discs, one row per diameter."""
     from recon.detect import detect_blobs
-    from tests.recon.synthetic import disc_image
+    from synth_render.fixtures.images import disc_image
 
     rng = np.random.default_rng(seed)
     w, h = bench_detect_peers.SIZE

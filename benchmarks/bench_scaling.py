@@ -34,7 +34,7 @@ BIG_RIG = 12
 def ring_rig(n: int, distance_mm: float = 1000.0):
     """``n`` cameras on a ring round the origin, alternately higher and lower, with distortion."""
     from calib.rig import Rig
-    from tests.recon.synthetic import look_at_camera
+    from synth_render.fixtures.rigs import camera_looking_at
 
     cams = []
     for k in range(n):
@@ -42,7 +42,9 @@ def ring_rig(n: int, distance_mm: float = 1000.0):
         h = 0.45 if k % 2 == 0 else 0.65
         centre = distance_mm * np.array([0.9 * np.cos(a), 0.9 * np.sin(a), h])
         dist = (-0.08 + 0.005 * (k % 5), 0.03, 0.0005, -0.0003, 0.0)
-        cams.append(look_at_camera(f"cam{k}", centre, (0, 0, 0), size=SIZE, f_px=F_PX, dist=dist))
+        cams.append(
+            camera_looking_at(f"cam{k}", centre, (0, 0, 0), size=SIZE, f_px=F_PX, dist=dist)
+        )
     return Rig(cameras=tuple(cams))
 
 
@@ -119,7 +121,8 @@ def run(quick: bool, repeats: int) -> dict:
     import cv2
 
     from recon.markerset import builtin_markerset, default_markerset
-    from tests.recon.synthetic import hand_motion, render_frames
+    from synth_render.fixtures.hands import hand_motion
+    from synth_render.fixtures.images import disc_frames
 
     cv2.setNumThreads(1)
     frames_grid = [12, 24, 48] if quick else [30, 60, 120, 240]
@@ -131,11 +134,11 @@ def run(quick: bool, repeats: int) -> dict:
     big = ring_rig(BIG_RIG)
     four = subset(big, 4)
     X7 = hand_motion(ms7, T_max)
-    frames4 = render_frames(four, X7, ms7.diameters_mm)
+    frames4 = disc_frames(four, X7, ms7.diameters_mm)
     X7c = X7[:T_cams]
-    frames_big = render_frames(big, X7c, ms7.diameters_mm)
+    frames_big = disc_frames(big, X7c, ms7.diameters_mm)
     X18 = hand_motion(ms18, T_cams)
-    frames18 = render_frames(four, X18, ms18.diameters_mm)
+    frames18 = disc_frames(four, X18, ms18.diameters_mm)
 
     stages: dict[str, dict] = {}
 
@@ -167,7 +170,8 @@ def run(quick: bool, repeats: int) -> dict:
     # calibration: board frames and cameras
     from calib.board import Board
     from calib.calibrate import calibrate_board
-    from tests.calib.synthetic import board_observations, ring_cameras
+    from synth_render.fixtures.observations import board_observations
+    from synth_render.fixtures.rigs import ring_cameras
 
     board = Board.parse("charuco:9x7:60:45:DICT_5X5_100")
 

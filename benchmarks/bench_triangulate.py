@@ -127,7 +127,7 @@ POSE2SIM_BATCH = 5000  # Pose2Sim triangulates point by point in Python: time a 
 
 def make_observations(n_points: int, noise_px: float, seed: int):
     """The rig (4 cameras), (N, 3) truth in mm and (C, N, 2) noisy distorted pixels."""
-    from tests.recon.synthetic import four_camera_rig
+    from synth_render.fixtures.rigs import four_camera_rig
 
     rng = np.random.default_rng(seed)
     rig = four_camera_rig(size=(1280, 1024), f_px=1800.0)

@@ -10,7 +10,8 @@ import pytest
 from calib.board import Board
 from calib.bundle import BundleOptions, bundle_adjust, project_target
 from calib.transform import RigidTransform, rotation_angle_deg
-from tests.calib.synthetic import board_observations, ring_cameras
+from synth_render.fixtures.observations import board_observations
+from synth_render.fixtures.rigs import ring_cameras
 
 
 def test_exact_observations_recovered_exactly(rng):

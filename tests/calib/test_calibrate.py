@@ -13,19 +13,25 @@ import pytest
 
 from calib.board import Board
 from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand, wand_options
+from calib.compare import align_rigs, calibration_errors
 from calib.rig import UpAxis, WorldFrame
 from calib.transform import RigidTransform, rotation_angle_deg
 from calib.wand import Wand, builtin_wand_path, read_wand
 from jcor.errors import JcorError
-from tests.calib.synthetic import (
+from synth_render.fixtures.observations import (
     board_observations,
     floor_board_observation,
-    pose_errors,
-    ring_cameras,
     wand_observations,
 )
+from synth_render.fixtures.rigs import ring_cameras
 
 NOISE_FLOOR_PX = 0.1 * np.sqrt(2)  # RMS of a 2D error with 0.1 px per axis
+
+
+def _worst(rig, cams) -> tuple[float, float]:
+    """The worst camera's rotation (deg) and position (mm) error after the gauge alignment."""
+    errs = calibration_errors(rig, cams)
+    return max(e.rotation_deg for e in errs), max(e.position_mm for e in errs)
 
 
 @pytest.fixture(scope="module")
@@ -46,9 +52,9 @@ def test_board_calibration_recovers_truth(board_case):
         [c.name for c in cams],
         options=CalibrationOptions(fix_k3=True),
     )
-    err = pose_errors(list(res.rig.cameras), cams, with_scale=False)
-    assert err.rotation_deg.max() < 0.1
-    assert err.position_mm.max() < 0.3
+    rot, pos = _worst(res.rig, cams)
+    assert rot < 0.1
+    assert pos < 0.3
     for est, true in zip(res.rig.cameras, cams, strict=True):
         assert abs(est.K[0, 0] / true.K[0, 0] - 1) < 0.002
         assert abs(est.K[1, 1] / true.K[1, 1] - 1) < 0.002
@@ -67,16 +73,16 @@ def test_board_calibration_recovers_truth(board_case):
 def test_board_with_default_model_and_known_intrinsics(board_case):
     cams, board, obs = board_case
     res = calibrate_board(board, obs[:, :60], [c.size for c in cams], [c.name for c in cams])
-    err = pose_errors(list(res.rig.cameras), cams, with_scale=False)
-    assert err.rotation_deg.max() < 0.15 and err.position_mm.max() < 1.0
+    rot, pos = _worst(res.rig, cams)
+    assert rot < 0.15 and pos < 1.0
     # given intrinsics: only the poses are solved
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     res2 = calibrate_board(
         board, obs[:, :60], [c.size for c in cams], [c.name for c in cams], intrinsics=known[::-1]
     )
     assert all(r is None for r in res2.intrinsics)
-    err2 = pose_errors(list(res2.rig.cameras), cams, with_scale=False)
-    assert err2.rotation_deg.max() < 0.05 and err2.position_mm.max() < 0.3
+    rot, pos = _worst(res2.rig, cams)
+    assert rot < 0.05 and pos < 0.3
 
 
 def test_board_on_the_floor_defines_world(board_case):
@@ -116,10 +122,10 @@ def test_wand_calibration_recovers_truth_and_scale():
         for c in cams
     ]
     res = calibrate_wand(wand, obs, rough, options=wand_options(refine_intrinsics=True))
-    err = pose_errors(list(res.rig.cameras), cams, with_scale=True)
-    assert abs(err.scale - 1) < 0.0005
-    assert err.rotation_deg.max() < 0.1
-    assert err.position_mm.max() < 0.3
+    assert abs(align_rigs(res.rig, cams).scale - 1) < 0.0005
+    rot, pos = _worst(res.rig, cams)
+    assert rot < 0.1
+    assert pos < 0.3
     for est, true in zip(res.rig.cameras, cams, strict=True):
         assert abs(est.K[0, 0] / true.K[0, 0] - 1) < 0.002
     assert res.report.rms_px < 1.05 * NOISE_FLOOR_PX
@@ -135,8 +141,8 @@ def test_tee_wand_fixed_intrinsics_and_wand_origin():
     obs = wand_observations(cams, wand.points, 60, rng, noise_px=0.1)
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     res = calibrate_wand(wand, obs, known, options=wand_options(origin=WorldFrame.WAND))
-    err = pose_errors(list(res.rig.cameras), cams, with_scale=True)
-    assert abs(err.scale - 1) < 0.0005 and err.rotation_deg.max() < 0.1
+    rot, _ = _worst(res.rig, cams)
+    assert abs(align_rigs(res.rig, cams).scale - 1) < 0.0005 and rot < 0.1
     # the world frame is the wand's frame in the frame most cameras saw
     f0 = int(np.argmax(np.isfinite(obs).all(-1).sum(axis=(0, 2))))
     T = res.world_from_target[f0]
@@ -216,6 +222,6 @@ def test_mislabelled_wand_markers_are_rejected():
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     res = calibrate_wand(wand, obs, known)
     assert res.n_rejected >= 8
-    err = pose_errors(list(res.rig.cameras), cams, with_scale=True)
-    assert err.rotation_deg.max() < 0.1 and err.position_mm.max() < 0.5
+    rot, pos = _worst(res.rig, cams)
+    assert rot < 0.1 and pos < 0.5
     assert res.report.rms_px < 1.1 * NOISE_FLOOR_PX

@@ -166,7 +166,8 @@ def test_calibrate_wand_capture(tmp_path):
     from dataclasses import replace
 
     from calib.wand import builtin_wand_path, read_wand
-    from tests.calib.synthetic import ring_cameras, wand_observations
+    from synth_render.fixtures.observations import wand_observations
+    from synth_render.fixtures.rigs import ring_cameras
 
     cams = [
         replace(c, size=(640, 512), K=c.K * [[0.5, 1, 0.5], [1, 0.5, 0.5], [1, 1, 1]])

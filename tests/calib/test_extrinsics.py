@@ -19,7 +19,8 @@ from calib.extrinsics import (
 from calib.transform import RigidTransform, rotation_angle_deg
 from calib.wand import builtin_wand_path, read_wand
 from jcor.errors import JcorError
-from tests.calib.synthetic import board_observations, ring_cameras, wand_observations
+from synth_render.fixtures.observations import board_observations, wand_observations
+from synth_render.fixtures.rigs import ring_cameras
 
 
 def test_average_transforms_and_tree():

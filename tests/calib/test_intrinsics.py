@@ -10,9 +10,11 @@ import pytest
 from calib.board import Board
 from calib.calibrate import CalibrationOptions, calibrate_board
 from calib.camera import DistortionModel
+from calib.compare import calibration_errors
 from calib.intrinsics import calibrate_intrinsics, usable_view
 from jcor.errors import JcorError
-from tests.calib.synthetic import board_observations, pose_errors, ring_cameras
+from synth_render.fixtures.observations import board_observations
+from synth_render.fixtures.rigs import ring_cameras
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +70,6 @@ def test_fisheye_model():
         [c.name for c in cams],
         options=CalibrationOptions(model="fisheye"),
     )
-    err = pose_errors(list(rig.rig.cameras), cams, with_scale=False)
-    assert err.rotation_deg.max() < 0.1 and err.position_mm.max() < 0.5
+    err = calibration_errors(rig.rig, cams)
+    assert max(e.rotation_deg for e in err) < 0.1 and max(e.position_mm for e in err) < 0.5
     assert rig.report.rms_px < 1.05 * 0.1 * np.sqrt(2)

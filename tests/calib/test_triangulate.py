@@ -13,7 +13,8 @@ from calib.triangulate import (
     triangulate_dlt,
     triangulate_pixels,
 )
-from tests.recon.synthetic import four_camera_rig, project_all
+from synth_render.fixtures.observations import project_all
+from synth_render.fixtures.rigs import four_camera_rig
 
 
 def _normalised(rig, pixels):
@@ -154,7 +155,7 @@ def test_refinement_stops_on_convergence(rng, n):
 
 
 def test_pixels_project_triangulate_round_trip(rng):
-    from tests.calib.synthetic import ring_cameras
+    from synth_render.fixtures.rigs import ring_cameras
 
     cams = ring_cameras()
     for _ in range(10):

@@ -10,7 +10,7 @@ import pytest
 from calib.transform import RigidTransform
 from calib.wand import Wand, builtin_wand_path, identify_wand, label_wand_points, read_wand
 from jcor.errors import InputFileError
-from tests.calib.synthetic import ring_cameras
+from synth_render.fixtures.rigs import ring_cameras
 
 
 @pytest.mark.parametrize(

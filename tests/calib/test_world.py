@@ -10,7 +10,7 @@ from calib.transform import RigidTransform, rotation_angle_deg
 from calib.wand import builtin_wand_path, read_wand
 from calib.world import locate_static_target, reframe
 from jcor.errors import JcorError
-from tests.calib.synthetic import ring_cameras
+from synth_render.fixtures.rigs import ring_cameras
 
 
 def test_l_frame_on_the_floor_defines_the_world(rng):

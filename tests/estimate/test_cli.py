@@ -5,7 +5,7 @@ import pytest
 
 from jcor.cli import main
 from recon.formats import write_trajectory
-from tests.estimate.synthetic import synthetic_trial
+from synth_render.fixtures.trials import synthetic_trial
 
 
 @pytest.fixture

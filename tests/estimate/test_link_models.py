@@ -4,7 +4,7 @@ import pytest
 from estimate.directions import marker_links
 from estimate.link_models import LinkFunction, evaluate_links, paper_directions
 from synth_render.finger import FingerGeometry, planar_finger
-from tests.estimate.synthetic import flexion_angles
+from synth_render.fixtures.trials import flexion_angles
 
 GEOMETRY = FingerGeometry()
 TRUE_D = np.array(GEOMETRY.d_mm)

@@ -5,7 +5,7 @@ from scipy.optimize import minimize
 from estimate.link_models import LinkFunction
 from estimate.optimize import Bounds, SolverOptions, fit_link_model, link_cost, reduced_cost
 from synth_render.finger import FingerGeometry, planar_finger
-from tests.estimate.synthetic import flexion_angles
+from synth_render.fixtures.trials import flexion_angles
 
 GEOMETRY = FingerGeometry()
 TRUE = np.r_[GEOMETRY.d_mm, GEOMETRY.L_mm]

@@ -6,7 +6,7 @@ import pytest
 from estimate.report import results_dict, write_results_json
 from estimate.table import trial_table
 from estimate.trial import estimate_trial
-from tests.estimate.synthetic import flexion_angles, synthetic_trial
+from synth_render.fixtures.trials import flexion_angles, synthetic_trial
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from estimate.trial import EstimateOptions, TrialInputError, estimate_trial
 from recon.gapfill import fill_gaps_spline
 from recon.trajectory import Trajectory
 from synth_render.finger import FingerGeometry
-from tests.estimate.synthetic import flexion_angles, synthetic_trial
+from synth_render.fixtures.trials import flexion_angles, synthetic_trial
 
 # The seed's Table 1, per trial: |d_1..3| and |L_1..3| in mm.
 TABLE1 = np.array(

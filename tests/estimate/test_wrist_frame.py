@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from estimate.wrist_frame import Hand, check_hand, wrist_frame
-from tests.estimate.synthetic import synthetic_trial
+from synth_render.fixtures.trials import synthetic_trial
 
 
 @pytest.mark.parametrize("side", ["right", "left"])

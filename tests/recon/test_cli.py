@@ -8,14 +8,16 @@ from calib.rigfile import write_rig
 from jcor.cli import main
 from recon.formats import read_trajectory
 from recon.markerset import default_markerset
-from tests.recon.synthetic import four_camera_rig, hand_motion, render_frames, write_capture
+from synth_render.fixtures.hands import hand_motion
+from synth_render.fixtures.images import disc_frames, write_capture
+from synth_render.fixtures.rigs import four_camera_rig
 
 
 def test_cli_reconstruct(tmp_path, capsys):
     rig = four_camera_rig()
     ms = default_markerset()
     X = hand_motion(ms, 5)
-    cap = write_capture(tmp_path / "cap", render_frames(rig, X, ms.diameters_mm))
+    cap = write_capture(tmp_path / "cap", disc_frames(rig, X, ms.diameters_mm))
     write_rig(tmp_path / "rig.toml", rig)
     out = tmp_path / "trial.c3d"
     code = main(
@@ -71,7 +73,7 @@ def test_cli_user_labels_and_bad_labels_file(tmp_path, capsys):
     rig = four_camera_rig()
     ms = default_markerset()
     X = hand_motion(ms, 8)
-    cap = write_capture(tmp_path / "cap", render_frames(rig, X, ms.diameters_mm))
+    cap = write_capture(tmp_path / "cap", disc_frames(rig, X, ms.diameters_mm))
     write_rig(tmp_path / "rig.toml", rig)
     text = (_DIR / "right_hand_7.toml").read_text()
     text = text.replace("[14.0, 85.0, 2.0]", "TMP").replace(

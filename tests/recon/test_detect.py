@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from recon.detect import Blobs, CentroidFit, DetectOptions, auto_threshold, detect_blobs
-from tests.recon.synthetic import disc_image
+from synth_render.fixtures.images import disc_image
 
 
 def _errors(rng, diameter, n, dtype=np.uint8, value=255.0, options=None, size=48):

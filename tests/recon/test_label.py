@@ -9,7 +9,8 @@ from recon.label import LabelError, LabelOptions, label_frame, label_tracks, sim
 from recon.markerset import builtin_markerset, default_markerset
 from recon.match import FramePoints
 from recon.track import TrackOptions, link_tracks
-from tests.recon.synthetic import posed_hand, random_rotation
+from synth_render.fixtures.hands import posed_hand
+from synth_render.fixtures.rotations import random_rotation
 
 
 def test_similarity_fit_recovers_motion(rng):

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recon.match import MatchOptions, epipolar_distance_px, match_frames, match_points
 from calib.triangulate import ViewGeometry
-from tests.recon.synthetic import four_camera_rig, project_all
+from recon.match import MatchOptions, epipolar_distance_px, match_frames, match_points
+from synth_render.fixtures.observations import project_all
+from synth_render.fixtures.rigs import four_camera_rig
 
 
 def _blobs(rig, X, rng, hide=()):

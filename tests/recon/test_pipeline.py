@@ -15,7 +15,9 @@ from recon.markerset import builtin_markerset, default_markerset
 from recon.options import ReconOptions
 from recon.output import write_result
 from recon.pipeline import reconstruct
-from tests.recon.synthetic import four_camera_rig, hand_motion, render_frames, write_capture
+from synth_render.fixtures.hands import hand_motion
+from synth_render.fixtures.images import disc_frames, write_capture
+from synth_render.fixtures.rigs import four_camera_rig
 
 OPT = ReconOptions(progress=False, workers=1)
 
@@ -25,7 +27,7 @@ def scene():
     rig = four_camera_rig()
     ms = default_markerset()
     X = hand_motion(ms, 12)
-    return rig, ms, X, render_frames(rig, X, ms.diameters_mm)
+    return rig, ms, X, disc_frames(rig, X, ms.diameters_mm)
 
 
 def test_four_camera_capture_accuracy(scene):
@@ -50,7 +52,7 @@ def test_gaps_closed_by_rigid_fill_and_spline(scene):
     X2 = X.copy()
     X2[4:7, tip] = np.nan  # hidden from every camera: spline
     X2[2:9, mcp3] = np.nan  # hidden longer: rigid from MCP2, RWRA, RWRB
-    fr = render_frames(rig, X2, ms.diameters_mm)
+    fr = disc_frames(rig, X2, ms.diameters_mm)
     res = reconstruct(
         Capture.from_arrays(fr), rig, ms, ReconOptions(progress=False, workers=1, max_gap_frames=4)
     )

@@ -8,7 +8,8 @@ from recon.gapfill import fill_gaps_spline
 from recon.markerset import default_markerset
 from recon.rigidfill import fill_gaps_rigid, kabsch
 from recon.trajectory import Trajectory
-from tests.recon.synthetic import posed_hand, random_rotation
+from synth_render.fixtures.hands import posed_hand
+from synth_render.fixtures.rotations import random_rotation
 
 
 def _trial(rng, T=40):
