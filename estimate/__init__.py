@@ -1,4 +1,8 @@
-"""Joint centres of rotation from marker trajectories (the seed paper's method, improved).
+"""Joint centres of rotation from marker trajectories.
+
+The method of the paper (Grujic Supuk, Harwin & Zanchi 2004), improved: no singularity when
+the finger is straight, a self-consistent link model, an analytic gradient, and a report of
+the joints a trial cannot identify. docs/method.md gives the method in full.
 
 Data flow::
 
@@ -13,6 +17,8 @@ Modules, one concept each:
 - :mod:`estimate.link_models`: internal link lengths |L_i(t)| and their Jacobian for the
   ``paper`` and ``consistent`` models;
 - :mod:`estimate.optimize`: the eq 14 cost, its gradient, and the bounded SLSQP solve;
+- :mod:`estimate.identifiability`: each joint's flexion range and standard errors, and
+  whether the trial pins its |d_i| down;
 - :mod:`estimate.trial`: from a Trajectory to a checked finger in {w}, and one trial's result;
 - :mod:`estimate.table`: several trials as the paper's Table 1;
 - :mod:`estimate.report` and :mod:`estimate.plots`: JSON and figures (I/O at the edge);

@@ -1,6 +1,6 @@
 """The direction u_i of d_i (eqs 6-12), in the x-y plane of the wrist frame.
 
-``u_i`` points from the joint centre C_i out to the dorsal marker M_i. The seed defines it as
+``u_i`` points from the joint centre C_i out to the dorsal marker M_i. The paper defines it as
 the bisector of the angle between ``l_i`` and ``−l_{i+1}`` (eq 6) and computes it with eq 12,
 which inverts ``[l_i; −l_{i+1}]`` and so is singular when the finger is straight. For unit
 vectors ``a = l̂_i`` and ``b = l̂_{i+1}`` the bisector of a and −b is proportional to
@@ -64,7 +64,7 @@ def marker_links(markers) -> np.ndarray:
 
 
 def eq12_direction(l_i, l_next, flexion_rad) -> np.ndarray:
-    """The seed's eq 12: solve ``[l_i; −l_{i+1}] u = [|l_i|; |l_{i+1}|] cos γ_i``.
+    """The paper's eq 12: solve ``[l_i; −l_{i+1}] u = [|l_i|; |l_{i+1}|] cos γ_i``.
 
     γ_i = (π − Θ)/2 in flexion (eq 7) and (π + |Θ|)/2 in hyperextension (eq 8). Kept for
     reference and for the test that shows the closed form agrees with it; it is singular when

@@ -1,9 +1,9 @@
 """Internal link lengths |L_i(t)| as functions of the marker offsets |d_i|.
 
-Two models of where the joint centre C_i lies relative to its marker M_i (MATH.md):
+Two models of where the joint centre C_i lies relative to its marker M_i (docs/method.md):
 
 ``paper``
-    The seed's model: ``d_i = |d_i| u_i`` with u_i the dorsal bisector of the *marker* links
+    The paper's model: ``d_i = |d_i| u_i`` with u_i the dorsal bisector of the *marker* links
     l_i and l_{i+1} (eq 6), so ``C_i = M_i − |d_i| u_i(M)`` and
     ``L_i(t) = l_i + d_{i−1} − d_i`` (eq 13). u_i does not depend on |d|.
 ``consistent``

@@ -18,7 +18,7 @@ import numpy as np
 from estimate.link_models import LinkEvaluation, LinkFunction, LinkModel, McpReference
 from jcor.shapes import check_shape
 
-# Zhang, Lee & Braido (2003), the seed's Table 2: mean |d| over 24 subjects (start point).
+# Zhang, Lee & Braido (2003), the paper's Table 2: mean |d| over 24 subjects (start point).
 ZHANG_D_MM = (5.25, 8.87, 13.39)
 
 

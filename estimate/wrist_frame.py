@@ -1,9 +1,9 @@
-"""The wrist frame {w} (the seed's eqs 1-5) and the check of which hand the data show.
+"""The wrist frame {w} (the paper's eqs 1-5) and the check of which hand the data show.
 
 Origin MID = (RWRA + RWRB)/2. For a right hand z = unit(RWRA − RWRB) and
 x = unit((MCP3 − MID) × z), which points dorsal; y = z × x points distal. A left hand is the
 mirror image, so there z = unit(RWRB − RWRA) and the same formulas keep x dorsal and y distal.
-The paper leaves these signs open; MATH.md fixes them.
+The paper leaves these signs open; jcor fixes them so (docs/method.md).
 
 With the wrong hand (or RWRA and RWRB swapped) x points palmar instead, while y stays distal.
 During flexion the fingertip moves palmar, so the sign of the tip's x-displacement between the

@@ -1,4 +1,4 @@
-"""Gap filling: cubic splines across short interior gaps, as the seed paper did.
+"""Gap filling: cubic splines across short interior gaps, as the paper did.
 
 Each gap of a marker (a run of frames without a position) that has measured frames on both
 sides and is at most ``max_gap_frames`` long is bridged by a cubic spline (scipy

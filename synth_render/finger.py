@@ -6,7 +6,7 @@ C3 (MCP); the bones between them have constant lengths ``|L_i| = |C_i − C_{i�
 metacarpal, proximal of MCP, lies along +y of {w}.
 
 Each marker M_i sits at a constant distance ``|d_i|`` from its joint centre, on the dorsal
-bisector of the two *bones* that meet there (MATH.md, "A bias in the seed's model"); the
+bisector of the two *bones* that meet there (docs/method.md, "The paper model's bias"); the
 fingertip marker is the tip itself (``|d_0| = 0``). Flexion angles are positive for flexion
 (the distal bone turns palmar, towards −x) and negative for hyperextension.
 

@@ -25,7 +25,7 @@ SEED_MARKERS = FINGER_MARKERS + HAND_MARKERS
 
 @dataclass(frozen=True, kw_only=True)
 class HandModel:
-    """A hand with one index finger and the seed's three hand markers.
+    """A hand with one index finger and the paper's three hand markers.
 
     Attributes
     ----------
@@ -106,7 +106,7 @@ def to_world(points_wrist, world_from_wrist_R, world_from_wrist_t) -> np.ndarray
 # Sizes, the four-finger hand and the skin
 
 
-#: Default marker diameters (MATH.md): finger and knuckle markers 6 mm, wrist markers 10 mm.
+#: Default marker diameters (the paper's): finger and knuckle markers 6 mm, wrist markers 10 mm.
 FINGER_MARKER_DIAMETER_MM = 6.0
 WRIST_MARKER_DIAMETER_MM = 10.0
 
@@ -130,7 +130,7 @@ class HandBody:
     model : HandModel
         The index finger and the three hand markers.
     digits : tuple of int
-        ``(2,)`` for the seed's hand, ``(2, 3, 4, 5)`` for the four-finger hand.
+        ``(2,)`` for the paper's hand, ``(2, 3, 4, 5)`` for the four-finger hand.
     finger_marker_diameter_mm, wrist_marker_diameter_mm : float
         Marker sphere diameters; RWRA and RWRB are wrist markers, all others finger markers.
     skin_radius_mm : (3,) float
@@ -169,7 +169,7 @@ class HandBody:
 
     @property
     def marker_names(self) -> tuple[str, ...]:
-        """All markers: the seed's seven first, then digits 3-5."""
+        """All markers: the paper's seven first, then digits 3-5."""
         extra = [n for d in self.digits if d != 2 for n in digit_marker_names(d)]
         return SEED_MARKERS + tuple(extra)
 

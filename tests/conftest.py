@@ -12,7 +12,7 @@ SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 @pytest.fixture
 def shared_data() -> Path:
-    """``../shared/data`` beside the checkout; the test skips (saying why) when absent."""
+    """The real test data folder beside the checkout; the test skips (saying why) when absent."""
     if not SHARED_DATA.is_dir():
         pytest.skip(f"real test data not found at {SHARED_DATA} (it lives beside the checkout)")
     return SHARED_DATA

@@ -1,4 +1,4 @@
-"""OpenCV's stereo samples (../shared/data/opencv-stereo): 13 real pairs, 9x6 chessboard.
+"""OpenCV's stereo samples (``opencv-stereo`` of the real test data): 13 pairs, 9x6 chessboard.
 
 Reference figures (OpenCV 5.1, README of the data): per-camera RMS 0.409 px (left), 0.459 px
 (right); stereoCalibrate RMS 0.448 px (0.445 refined jointly); baseline 3.34 squares.

@@ -13,7 +13,7 @@ TRUE = np.r_[GEOMETRY.d_mm, GEOMETRY.L_mm]
 
 @pytest.fixture(scope="module")
 def markers():
-    # The 2D finger: 0 → 70/100/80° at DIP/PIP/MCP, markers on the bone bisector.
+    # The standard synthetic finger: 0 → 70/100/80° at DIP/PIP/MCP, markers on the bone bisector.
     return planar_finger(GEOMETRY, flexion_angles(200)).markers
 
 
@@ -39,7 +39,7 @@ def test_consistent_model_recovers_noise_free_truth_within_0_01_mm(markers):
 
 
 def test_paper_model_shows_its_documented_bias(markers):
-    # MATH.md: the paper's model misses |d_i| and |L_i| by up to about 0.9-1 mm on such data.
+    # docs/method.md: the paper's model misses |d_i| and |L_i| by up to about 0.9-1 mm on such data.
     fit = fit_link_model(markers, SolverOptions(model="paper"))
     err = np.r_[fit.d_mm, fit.L_mm] - TRUE
     assert fit.converged

@@ -11,7 +11,7 @@ from recon.trajectory import Trajectory
 from synth_render.finger import FingerGeometry
 from synth_render.fixtures.trials import flexion_angles, synthetic_trial
 
-# The seed's Table 1, per trial: |d_1..3| and |L_1..3| in mm.
+# The paper's Table 1, per trial: |d_1..3| and |L_1..3| in mm.
 TABLE1 = np.array(
     [
         [4.48, 8.80, 14.92, 14.28, 27.02, 37.51],

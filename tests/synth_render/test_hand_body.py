@@ -18,7 +18,7 @@ def test_four_finger_markers_and_centres():
     angles = np.tile([30.0, 40.0, 20.0], (5, 1))
     m = body.markers_wrist(angles)
     assert len(m) == len(names) == 7 + 3 + 4 + 4
-    # the index finger is exactly the lead's model
+    # the index finger is exactly HandModel's
     ref = HandModel().markers_wrist(angles)
     np.testing.assert_array_equal(m["TIP2"], ref["TIP2"])
     poses = body.digit_poses(angles)

@@ -1,7 +1,7 @@
 """The closed loop: images → calibration → tracks → joint centres, against truth.
 
 ``test_fast_chain`` is CI's real render → calibrate → reconstruct → estimate chain on small
-images; ``test_reduced_default_scene`` (slow) checks issue 6's targets at full resolution.
+images; ``test_reduced_default_scene`` (slow) checks the validation targets at full resolution.
 """
 
 import json
@@ -64,7 +64,7 @@ def test_validate_refuses_a_scene_without_calibration_frames(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.render
 def test_reduced_default_scene(gl_context, tmp_path):
-    """Issue 6's targets on the default scene (1280×1024), with two short trials."""
+    """The validation targets on the default scene (1280×1024), with two short trials."""
     import dataclasses
     from importlib import resources
 
