@@ -5,8 +5,8 @@
     python -m benchmarks --only triangulate,detect --repeats 5
 
 Each benchmark records its own section of RESULTS.md (and results/<name>.json). The last
-section, "Targets", is rebuilt from those JSON files: every target from issues 2-6 that a
-benchmark measures, marked met or missed, with the ratio of the measured figure to the
+section, "Targets", is rebuilt from those JSON files: every target that a benchmark measures,
+with what it is for, marked met or missed, and the ratio of the measured figure to the
 target. Peers (aniposelib) run in a separate venv made by ``benchmarks.peers`` on first use;
 Pose2Sim (a venv of its own) is used when present and installed with ``--pose2sim``. A
 benchmark that fails is reported in the summary and does not stop the others.
@@ -79,7 +79,7 @@ def plan(quick: bool, repeats: int | None, peers) -> list[tuple[str, str, list[s
     steps.append(
         ("demo", "benchmarks.bench_demo", None if quick else ["--repeats", str(repeats or 1)])
     )
-    # Benchmarks other engineers may add (issue 4's bench_recon / bench_detect): run them with
+    # Optional benchmarks (bench_recon, bench_detect) when present: run them with
     # their defaults, or with --quick when they take it.
     for extra in ("bench_recon", "bench_detect"):
         path = HERE / f"{extra}.py"
@@ -102,9 +102,9 @@ def _load(name: str) -> dict | None:
         return None
 
 
-def _row(issue, target, value, met, ratio, source):
+def _row(purpose, target, value, met, ratio, source):
     return {
-        "issue": issue,
+        "purpose": purpose,
         "target": target,
         "value": value,
         "met": met,
@@ -124,7 +124,7 @@ def collect_targets() -> list[dict]:
             ms = sorted(m["jcor_ms"])[len(m["jcor_ms"]) // 2]
             rows.append(
                 _row(
-                    2,
+                    "jcor estimate speed",
                     f"estimate ≥ 20× baseline and < 20 ms ({case})",
                     f"{m['speedup']:.1f}×, {ms:.1f} ms",
                     bool(m["target_met"]),
@@ -141,7 +141,7 @@ def collect_targets() -> list[dict]:
             jr, jp = max(j["rotation_deg"]), max(j["position_mm"])
             rows.append(
                 _row(
-                    3,
+                    "rig calibration",
                     "calibration pose within 0.1° and 0.3 mm, focal within 0.2 %",
                     f"{jr:.3f}°, {jp:.2f} mm, {100 * j['focal_rel']:.3f} %",
                     jr <= 0.1 and jp <= 0.3 and j["focal_rel"] <= 0.002,
@@ -154,7 +154,7 @@ def collect_targets() -> list[dict]:
                 bp = min(max(v["position_mm"]) for v in others.values())
                 rows.append(
                     _row(
-                        3,
+                        "rig calibration",
                         "calibration pose error no worse than the better of "
                         + " and ".join(others),
                         f"jcor {jr:.3f}° / {jp:.2f} mm; best peer {br:.3f}° / {bp:.2f} mm",
@@ -169,7 +169,7 @@ def collect_targets() -> list[dict]:
                 tc = sorted(cv["time_s"])[len(cv["time_s"]) // 2]
                 rows.append(
                     _row(
-                        3,
+                        "rig calibration",
                         "calibration time within 2× of OpenCV calibrateMultiview",
                         f"jcor {tj:.2f} s, OpenCV {tc:.2f} s",
                         tj <= 2 * tc,
@@ -177,15 +177,19 @@ def collect_targets() -> list[dict]:
                         "bench_calib",
                     )
                 )
-    for issue, name in ((4, "bench_detect_peers"), (4, "bench_chain"), (6, "bench_demo")):
+    for purpose, name in (
+        ("marker detection", "bench_detect_peers"),
+        ("reconstruction chain", "bench_chain"),
+        ("jcor demo (640×512 demo scene)", "bench_demo"),
+    ):
         raw = _load(name)
         for t in (raw or {}).get("targets", []):
-            rows.append(_row(issue, t["target"], t["value"], t["met"], f"{t['ratio']:.2f}", name))
+            rows.append(_row(purpose, t["target"], t["value"], t["met"], f"{t['ratio']:.2f}", name))
     ren = _load("bench_render")
     if ren:
         rows.append(
             _row(
-                5,
+                "rendering speed",
                 "rendering frames/s recorded (no numeric target)",
                 "see Rendering",
                 None,
@@ -217,9 +221,9 @@ def summary_body(
     rows = []
     for t in targets:
         mark = "–" if t["met"] is None else ("met" if t["met"] else "**missed**")
-        rows.append([str(t["issue"]), t["target"], t["value"], mark, t["ratio"], t["source"]])
+        rows.append([t["purpose"], t["target"], t["value"], mark, t["ratio"], t["source"]])
     tab = markdown_table(
-        ["issue", "target", "measured", "met?", "ratio (measured ÷ target)", "benchmark"], rows
+        ["for", "target", "measured", "met?", "ratio (measured ÷ target)", "benchmark"], rows
     )
     runs = []
     for key, (status, secs) in results.items():
@@ -239,9 +243,10 @@ def summary_body(
     return (
         "Written by `python -m benchmarks` from the JSON files in `benchmarks/results/` "
         f"(total run time {time.perf_counter() - started:.0f} s). Ratios: measured ÷ target; "
-        "for an upper bound (≤) below 1 meets it, for a lower bound (≥) above 1 does. Issue 6's "
-        "accuracy targets belong to `jcor validate` on the default scene (its report); the "
-        "demo rows here are the small demo scene's.\n\n"
+        "for an upper bound (≤) below 1 meets it, for a lower bound (≥) above 1 does. The demo "
+        "rows' accuracy targets are the validation targets for the 1280×1024 default scene "
+        "(`jcor validate`'s report); measured here on the small demo scene, they are "
+        "indicative.\n\n"
         f"{machine_line(info)}\n\n{tab}\n\n"
         + "\n".join(peer_lines)
         + "\n\nBenchmarks in this run:\n\n"

@@ -12,7 +12,7 @@ OpenCV):
     python -m venv /tmp/anipose-venv && /tmp/anipose-venv/bin/pip install aniposelib
     python -m benchmarks.bench_calib [--frames 150] [--anipose-python /tmp/anipose-venv/bin/python]
 
-Target (issue 3): pose error no worse than the better of the two others, time within 2× of
+Target: pose error no worse than the better of the two others, time within 2× of
 OpenCV's.
 """
 
@@ -240,7 +240,7 @@ def main(argv=None) -> int:
         )
     )
     if not args.no_record:
-        record("bench_calib", "Rig calibration (issue 3)", body, raw)
+        record("bench_calib", "Rig calibration", body, raw)
     print(body)
     return 0
 

@@ -1,7 +1,7 @@
 """Calibration under more pixel noise: jcor's ``calibrate_board`` against OpenCV 5's
 ``calibrateMultiview`` (and aniposelib's ``calibrate_rows``) at 0.1-0.3 px corner noise.
 
-``benchmarks.bench_calib`` (issue 3) compares the three tools at 0.1 px. This sweep reuses its
+``benchmarks.bench_calib`` compares the three tools at 0.1 px. This sweep reuses its
 runners on the same kind of capture (four 1280×1024 cameras in a ring, a 9×7 ChArUco board of
 60 mm squares, whole-board views only, corners from cv2.projectPoints plus Gaussian noise) at
 several noise levels, to show how each tool's pose and focal error grow with noise.
@@ -19,7 +19,7 @@ import numpy as np
 
 from benchmarks.record import machine_info, machine_line, markdown_table, record
 
-TITLE = "Calibration against pixel noise (issue 7)"
+TITLE = "Calibration against pixel noise"
 
 
 def make_capture(n_frames: int, noise_px: float, seed: int):

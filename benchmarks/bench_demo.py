@@ -3,9 +3,9 @@ compare with truth) timed end to end, with the stage figures from its ``validati
 
     python -m benchmarks.bench_demo [--repeats 1]
 
-Target (issue 6): the demo runs in under 2 minutes on a 2-core machine. Its accuracy rows are
-the demo scene's (a small scene); issue 6's accuracy targets are defined on the default
-validation scene, so here they are indicative.
+Target: the demo runs in under 2 minutes on 2 cores. Its accuracy rows are the demo scene's
+(640×512 images); the accuracy targets are the validation targets for the 1280×1024 default
+scene, so here they are indicative.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 
 from benchmarks.record import machine_info, machine_line, markdown_table, record
 
-TITLE = "End to end: jcor demo (issue 6)"
+TITLE = "End to end: jcor demo"
 TARGET_S = 120.0
 
 
@@ -62,7 +62,10 @@ def main(argv=None) -> int:
         if s.get("target") is not None:
             targets.append(
                 {
-                    "target": f"demo scene, {s['stage']} ≤ {s['target']:g} {s['unit']}",
+                    "target": (
+                        f"demo scene, {s['stage']} ≤ {s['target']:g} {s['unit']} (validation "
+                        "target for the 1280×1024 default scene)"
+                    ),
                     "value": f"{s['value']:.3f} {s['unit']}",
                     "met": bool(s["met"]),
                     "ratio": s["value"] / s["target"],
@@ -86,7 +89,10 @@ def main(argv=None) -> int:
         + ", ".join(f"{k} {v:.1f}" for k, v in timing.items())
         + ".\n\n"
         f"{machine_line(info)}\n\n"
-        + markdown_table(["stage (demo scene)", "value", "target", "met?"], rows)
+        + markdown_table(
+            ["stage (demo scene)", "value", "validation target (1280×1024 default scene)", "met?"],
+            rows,
+        )
         + "\n"
     )
     print(body)

@@ -3,7 +3,7 @@
 
 Each image holds anti-aliased discs with exact area coverage
 (``synth_render.fixtures.images.disc_image``), 4-12 px across, at random subpixel centres, at least
-30 px apart. Two cases: noise-free on a black background (issue 4's accuracy target), and
+30 px apart. Two cases: noise-free on a black background (the detection accuracy target), and
 sensor noise (σ = 2 grey levels) on a grey-20 background. A detection matches a true centre
 when it lies within 2 px; the centroid error is measured on matches. Both detectors run on one
 thread (``cv2.setNumThreads(1)``), so images/s is per core.
@@ -14,7 +14,7 @@ no circularity or convexity filter (both reject 4 px discs).
 
     python -m benchmarks.bench_detect_peers [--images 40] [--markers 20] [--repeats 5]
 
-Targets (issue 4): centroid RMS ≤ 0.02 px on noise-free discs of 4-12 px; ≥ 1,000 images/s per
+Targets: centroid RMS ≤ 0.02 px on noise-free discs of 4-12 px; ≥ 1,000 images/s per
 core and ≥ 6× SimpleBlobDetector.
 """
 
@@ -28,7 +28,7 @@ import numpy as np
 from benchmarks.record import machine_info, machine_line, markdown_table, record
 from benchmarks.timing import fmt_ratio, one_cv2_thread, timed
 
-TITLE = "Marker detection against OpenCV SimpleBlobDetector (issue 7)"
+TITLE = "Marker detection against OpenCV SimpleBlobDetector"
 SIZE = (1280, 1024)
 TARGET_RMS_PX = 0.02
 TARGET_IMAGES_PER_S = 1000.0
@@ -198,7 +198,7 @@ def table(raw: dict) -> str:
 
 
 def targets(raw: dict) -> list[dict]:
-    """Issue 4's detection targets, each met or missed, with the ratio to the target."""
+    """The detection targets, each met or missed, with the ratio to the target."""
     clean = raw["cases"]["noise-free"]
     j = clean["jcor detect_blobs (weighted centroid)"]
     cv = clean["OpenCV SimpleBlobDetector"]

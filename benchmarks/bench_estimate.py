@@ -2,7 +2,7 @@
 with finite differences (the paper's way: an SQP with a numerical gradient), on the same
 1,000-frame trials, in the same run.
 
-Target (issue 2): at least 20× faster than that baseline, and under 20 ms per trial.
+Target: at least 20× faster than that baseline, and under 20 ms per trial.
 
     python -m benchmarks.bench_estimate [--repeats 7] [--frames 1000]
 """
@@ -50,7 +50,7 @@ def scipy_fd(markers: np.ndarray, model: str) -> tuple[np.ndarray, int]:
 
 
 def paper_way_cost(x: np.ndarray, markers: np.ndarray) -> float:
-    """Eq 14 as the seed computes it: u_i from eq 12 (with eqs 7/8) in every evaluation."""
+    """Eq 14 as the paper computes it: u_i from eq 12 (with eqs 7/8) in every evaluation."""
     links = markers[:, 1:] - markers[:, :-1]  # l_1..l_3
     T = markers.shape[0]
     l4 = np.tile([0.0, -1.0], (T, 1)) * 10.0  # the MCP reference along −y of {w}
@@ -108,7 +108,7 @@ def main(argv=None) -> int:
     markers = trial_markers(args.frames, rng)
     truth = np.r_[FingerGeometry().d_mm, FingerGeometry().L_mm]
     rows, raw = [], {"machine": machine_info(), "frames": args.frames, "models": {}}
-    # (model, baseline, function, which targets the row is judged on). The issue's baseline is
+    # (model, baseline, function, which targets the row is judged on). The target's baseline is
     # the paper's way (first row); the FD rows on jcor's own cost isolate what the analytic
     # gradient alone buys (bounded by ~7 cost evaluations per FD gradient), for information.
     cases = [
@@ -174,10 +174,10 @@ def main(argv=None) -> int:
             "(0→70/100/80°, 0.1 mm noise), median (min–max) of "
             f"{args.repeats} runs for jcor and {max(3, args.repeats // 2)} for the baseline.\n\n"
             f"{machine_line(raw['machine'])}\n\n{table}\n\n"
-            "The error vs truth of the `paper` model is its documented bias (MATH.md), not "
+            "The error vs truth of the `paper` model is its documented bias (docs/method.md), not "
             "solver error; both solvers agree on it."
         )
-        record("bench_estimate", "Joint-centre optimiser (issue 2)", body, raw)
+        record("bench_estimate", "Joint-centre optimiser", body, raw)
         print("recorded in benchmarks/RESULTS.md")
     return 0
 

@@ -1,4 +1,4 @@
-"""Marker reconstruction (issue 4): the 2D detection stage against OpenCV's SimpleBlobDetector,
+"""Marker reconstruction: the 2D detection stage against OpenCV's SimpleBlobDetector,
 the centroid accuracy by disc size, and the whole pipeline's frame-sets per second.
 
 Three parts, one RESULTS.md section:
@@ -18,7 +18,7 @@ with half the range, and the load average (``os.getloadavg``) before and after i
 
     python -m benchmarks.bench_recon [--images 40] [--repeats 7] [--frames 120] [--quick]
 
-Targets (issue 4): detection ≥ 1,000 images/s per core and ≥ 6× SimpleBlobDetector; centroid
+Targets: detection ≥ 1,000 images/s per core and ≥ 6× SimpleBlobDetector; centroid
 RMS ≤ 0.02 px on noise-free discs of 4-12 px; the whole pipeline ≥ 120 frame-sets/s on 2 cores
 with frames in memory; 3D RMS ≤ 0.05 mm.
 """
@@ -36,7 +36,7 @@ from benchmarks import bench_chain, bench_detect_peers
 from benchmarks.record import machine_info, machine_line, markdown_table, record
 from benchmarks.timing import fmt_ratio, one_cv2_thread
 
-TITLE = "Reconstruction (issue 4)"
+TITLE = "Reconstruction"
 DIAMETERS_PX = (4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 14.0)
 TARGET_RMS_PX = 0.02
 
@@ -170,7 +170,7 @@ def accuracy_table(rows: list[dict]) -> str:
 
 
 def targets(raw: dict) -> list[dict]:
-    """Issue 4's targets that this benchmark measures, met or missed, with the ratio."""
+    """The reconstruction targets that this benchmark measures, met or missed, with the ratio."""
     out = bench_detect_peers.targets(raw["detect"])
     in_range = [r for r in raw["accuracy"] if 4.0 <= r["diameter_px"] <= 12.0]
     worst = max(r["rms_px"] for r in in_range)
@@ -239,7 +239,7 @@ def main(argv=None) -> int:
         f"median of {args.repeats} runs ± half the range. SimpleBlobDetector settings: "
         "`benchmarks/bench_detect_peers.py`.\n\n" + bench_detect_peers.table(raw["detect"]),
         "The same images, timed in CPU time of the detecting thread (`time.thread_time`, "
-        "median ± half the range): on this shared machine the wall-clock rate above also "
+        "median ± half the range): on shared cores the wall-clock rate above also "
         "counts the time spent waiting for a core; this one does not (the targets above are "
         "judged on wall-clock).\n\n" + cpu_table(raw["detect_cpu_time"]),
         "### Centroid accuracy by disc size (noise-free, weighted centroid)\n\n"
@@ -248,7 +248,7 @@ def main(argv=None) -> int:
     if raw["chain"] is not None:
         parts.append(
             "### Whole pipeline, four cameras\n\n"
-            f"`recon.pipeline.reconstruct` on a {args.frames}-frame capture of the seed's "
+            f"`recon.pipeline.reconstruct` on a {args.frames}-frame capture of the paper's "
             "7-marker hand from four 1280×1024 cameras at ~1 m; frame-sets/s: median of "
             f"{args.chain_repeats} runs ± half the range (`benchmarks/bench_chain.py`).\n\n"
             + bench_chain.table(raw["chain"])

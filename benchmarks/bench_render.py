@@ -145,14 +145,14 @@ def main(argv=None) -> int:
     )
     body = (
         f"`python -m benchmarks.bench_render --frames {args.frames} --repeats {args.repeats}`: "
-        "four 1280×1024 cameras, the seed's hand (7 markers), frames spread over a "
+        "four 1280×1024 cameras, the paper's hand (7 markers), frames spread over a "
         "flexion cycle; one frame = all four views. Median of the repeats ± half the range. "
         "'cropped' rasterises only each view's window around the bodies (same pixels); "
         "the PNG rows include building the renderer and distortion maps (about 3 s). "
-        "The machine's 2 cores were shared with other work while this ran.\n\n"
+        "Measured while other work shared the 2 cores.\n\n"
         f"{machine_line(info)} Renderer: Mesa llvmpipe via EGL.\n\n{table}\n"
     )
-    record("bench_render", "Rendering (issue 5)", body, {"machine": info, "cases": raw})
+    record("bench_render", "Rendering", body, {"machine": info, "cases": raw})
     print(table)
     return 0
 

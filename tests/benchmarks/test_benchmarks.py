@@ -88,9 +88,9 @@ def test_summary_marks_targets_from_json(tmp_path, monkeypatch):
     ]
     (tmp_path / "bench_chain.json").write_text(json.dumps({"targets": targets}))
     rows = runner.collect_targets()
-    assert [(r["issue"], r["met"], r["ratio"]) for r in rows] == [
-        (4, True, "0.50"),
-        (4, False, "0.20"),
+    assert [(r["purpose"], r["met"], r["ratio"]) for r in rows] == [
+        ("reconstruction chain", True, "0.50"),
+        ("reconstruction chain", False, "0.20"),
     ]
     body = runner.summary_body(
         {"chain": ("ok", 1.0)},
@@ -100,7 +100,7 @@ def test_summary_marks_targets_from_json(tmp_path, monkeypatch):
         0.0,
         NO_POSE2SIM,
     )
-    assert "**missed**" in body and "| 4 | t1 ≤ 1 | 0.5 | met |" in body
+    assert "**missed**" in body and "| reconstruction chain | t1 ≤ 1 | 0.5 | met |" in body
     assert "aniposelib unavailable: test: no peer venv" in body
     assert "pose2sim unavailable: test: no pose2sim venv" in body
 
