@@ -20,7 +20,7 @@ from estimate.wrist_frame import Hand
 from jcor.shapes import check_shape
 from synth_render.finger import FingerGeometry, planar_finger
 
-SEED_MARKERS = FINGER_MARKERS + HAND_MARKERS
+PAPER_MARKERS = FINGER_MARKERS + HAND_MARKERS  # the seven markers of the paper
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -171,7 +171,7 @@ class HandBody:
     def marker_names(self) -> tuple[str, ...]:
         """All markers: the paper's seven first, then digits 3-5."""
         extra = [n for d in self.digits if d != 2 for n in digit_marker_names(d)]
-        return SEED_MARKERS + tuple(extra)
+        return PAPER_MARKERS + tuple(extra)
 
     def marker_radius_mm(self, name: str) -> float:
         """Sphere radius of marker ``name``."""
