@@ -9,7 +9,8 @@ Shapes used throughout (``C`` cameras, ``F`` frames, ``N`` target points, ``M`` 
 
 Modules: ``camera`` (Camera, DistortionModel), ``transform`` (RigidTransform,
 fit_similarity, look_at), ``rig`` (Rig, RigMetadata), ``rigfile`` (read_rig, write_rig),
-``board`` (Board), ``wand`` (Wand, read_wand, label_wand_points), ``intrinsics``,
+``board`` (Board), ``wand`` (Wand, read_wand, label_wand_points), ``triangulate`` (the
+project's one triangulation: ViewGeometry, triangulate, triangulate_pixels), ``intrinsics``,
 ``extrinsics``, ``bundle`` (pycolmap bundle adjustment), ``world``, ``quality``,
 ``calibrate`` (calibrate_board, calibrate_wand), ``compare`` (align_rigs,
 calibration_errors: one calibration against a reference rig) and ``cli`` (``jcor calibrate``).
