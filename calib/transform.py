@@ -94,7 +94,9 @@ class RigidTransform:
         return p @ self.rotation.T + self.translation
 
 
-def fit_similarity(src, dst, *, with_scale: bool = True) -> tuple[float, RigidTransform]:
+def fit_similarity(
+    src, dst, *, with_scale: bool = True, scale_range: tuple[float, float] | None = None
+) -> tuple[float, RigidTransform]:
     """Least-squares ``dst ≈ s · R @ src + t`` (Umeyama 1991).
 
     Parameters
@@ -104,6 +106,10 @@ def fit_similarity(src, dst, *, with_scale: bool = True) -> tuple[float, RigidTr
         rotation about the line is then arbitrary but proper).
     with_scale : bool
         False gives the rigid fit (Kabsch), s = 1.
+    scale_range : (float, float), optional
+        Clip the scale to ``[lo, hi]`` (0 < lo ≤ hi) before the translation is fitted, so
+        ``t`` is the best translation for the clipped scale; the rotation is unchanged.
+        Default: no clipping. Needs ``with_scale``.
 
     Returns
     -------
@@ -111,6 +117,12 @@ def fit_similarity(src, dst, *, with_scale: bool = True) -> tuple[float, RigidTr
     b_from_a : RigidTransform
         The rotation and translation; apply as ``scale * R @ x + t``.
     """
+    if scale_range is not None:
+        if not with_scale:
+            raise ValueError("fit_similarity: scale_range needs with_scale=True")
+        lo, hi = scale_range
+        if not 0 < lo <= hi:
+            raise ValueError(f"scale_range: need 0 < lo ≤ hi, got {scale_range}")
     a = check_shape("src", src, ("N", 3))
     b = check_shape("dst", dst, ("N", 3))
     if a.shape != b.shape:
@@ -129,6 +141,8 @@ def fit_similarity(src, dst, *, with_scale: bool = True) -> tuple[float, RigidTr
     R = u @ np.diag(d) @ vt
     var_a = float((ac**2).sum() / a.shape[0])
     scale = float((s * d).sum() / var_a) if with_scale and var_a > 0 else 1.0
+    if scale_range is not None:
+        scale = float(np.clip(scale, lo, hi))
     t = mb - scale * R @ ma
     return scale, RigidTransform(R, t)
 

@@ -21,6 +21,34 @@ def test_fit_similarity_recovers_random_similarities(rng):
         assert s_r == 1.0 and rotation_angle_deg(T_r, T) < 1e-9
 
 
+def test_fit_similarity_clips_the_scale_and_refits_the_translation(rng):
+    T = RigidTransform.from_rvec(rng.normal(size=3), rng.normal(size=3) * 500)
+    # Four points 10 mm from their centroid, scaled 1.5: clipped to 1.25, each ends 2.5 mm off.
+    src = np.array([[15.0, 6, 7], [-5, 6, 7], [5, 16, 7], [5, -4, 7]])  # centroid (5, 6, 7)
+    dst = 1.5 * src @ T.rotation.T + T.translation
+    s, T_hat = fit_similarity(src, dst, scale_range=(0.8, 1.25))
+    assert s == 1.25 and rotation_angle_deg(T_hat, T) < 1e-9
+    # The translation is the best one for the clipped scale: the centroids coincide.
+    fitted = s * src @ T_hat.rotation.T + T_hat.translation
+    np.testing.assert_allclose(fitted.mean(axis=0), dst.mean(axis=0), atol=1e-9)
+    err = np.linalg.norm(fitted - dst, axis=1)
+    np.testing.assert_allclose(err, 2.5, atol=1e-9)
+    s_lo, _ = fit_similarity(src, 0.5 * src, scale_range=(0.8, 1.25))
+    assert s_lo == 0.8
+    # Within the range, the same fit as without one.
+    s_in, T_in = fit_similarity(src, 1.1 * src @ T.rotation.T, scale_range=(0.8, 1.25))
+    s_free, T_free = fit_similarity(src, 1.1 * src @ T.rotation.T)
+    assert s_in == s_free and np.array_equal(T_in.matrix, T_free.matrix)
+
+
+def test_fit_similarity_rejects_a_bad_scale_range():
+    src = np.eye(3)
+    with pytest.raises(ValueError, match="scale_range: need 0 < lo ≤ hi"):
+        fit_similarity(src, src, scale_range=(1.2, 1.1))
+    with pytest.raises(ValueError, match="scale_range needs with_scale=True"):
+        fit_similarity(src, src, with_scale=False, scale_range=(0.9, 1.1))
+
+
 def test_fit_similarity_rejects_too_few_points():
     with pytest.raises(ValueError, match="at least 2"):
         fit_similarity(np.full((3, 3), np.nan), np.zeros((3, 3)))
