@@ -2,7 +2,8 @@
 
 The hand markers of a marker set (segment ``"hand"``: MCP2, MCP3, RWRA, RWRB in the default
 set) move together. Their shape is learnt from the trial itself: the frames where all of them
-are measured are aligned (Kabsch) and averaged. In a frame where one of them is missing:
+are measured are aligned (a rigid fit, ``calib.transform.fit_similarity`` without scale)
+and averaged. In a frame where one of them is missing:
 
 - with three or more of the others measured, the shape is fitted to them (rotation and
   translation) and the missing marker is placed by the fit;
@@ -21,13 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calib.transform import fit_similarity
 from recon.gapfill import Gap
 from recon.markerset import MarkerSet
 from recon.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RigidFillResult", "fill_gaps_rigid", "kabsch"]
+__all__ = ["RigidFillResult", "fill_gaps_rigid"]
 
 
 @dataclass(frozen=True)
@@ -43,14 +45,10 @@ class RigidFillResult:
     filled: list[Gap]
 
 
-def kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _rigid_fit(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Proper rotation R and translation t with ``dst ≈ src @ R.T + t``; (n, 3) inputs."""
-    ms, md = src.mean(axis=0), dst.mean(axis=0)
-    H = (src - ms).T @ (dst - md)
-    U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
-    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
-    return R, md - R @ ms
+    _, T = fit_similarity(src, dst, with_scale=False)
+    return T.rotation, T.translation
 
 
 def _reference_shape(P: np.ndarray, ok: np.ndarray) -> np.ndarray | None:
@@ -62,7 +60,7 @@ def _reference_shape(P: np.ndarray, ok: np.ndarray) -> np.ndarray | None:
     for _ in range(2):
         acc = np.zeros_like(ref)
         for t in full:
-            R, tr = kabsch(P[t], ref)
+            R, tr = _rigid_fit(P[t], ref)
             acc += P[t] @ R.T + tr
         ref = acc / len(full)
     return ref
@@ -136,7 +134,7 @@ def fill_gaps_rigid(
         if len(miss) == 0:
             continue
         if len(vis) >= 3:
-            R, tr = kabsch(ref[vis], H[t, vis])
+            R, tr = _rigid_fit(ref[vis], H[t, vis])
             for j in miss:
                 P[t, cols[j]] = R @ ref[j] + tr
                 new_filled[t, cols[j]] = True

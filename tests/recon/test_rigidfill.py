@@ -6,7 +6,7 @@ import numpy as np
 
 from recon.gapfill import fill_gaps_spline
 from recon.markerset import default_markerset
-from recon.rigidfill import fill_gaps_rigid, kabsch
+from recon.rigidfill import fill_gaps_rigid
 from recon.trajectory import Trajectory
 from tests.recon.synthetic import posed_hand, random_rotation
 
@@ -27,13 +27,6 @@ def _trial(rng, T=40):
             )
         )
     return ms, np.array(X)
-
-
-def test_kabsch(rng):
-    src = rng.normal(size=(5, 3))
-    R = random_rotation(rng)
-    Rf, t = kabsch(src, src @ R.T + 1.0)
-    assert np.abs(Rf - R).max() < 1e-12 and np.abs(t - 1.0).max() < 1e-12
 
 
 def test_long_gap_rigid_fill_with_three_markers(rng):
