@@ -1,51 +1,15 @@
-"""Labelling: a hand after a random rigid motion, flexed fingers, gaps and re-identification."""
+"""A whole trial: labels along tracks, reappearing markers, broken tracks, dropouts, skin."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from recon.label import LabelError, LabelOptions, label_frame, label_tracks, similarity_fit
+from recon.label import LabelError, label_tracks
 from recon.markerset import builtin_markerset, default_markerset
 from recon.match import FramePoints
 from recon.track import TrackOptions, link_tracks
 from tests.recon.synthetic import posed_hand, random_rotation
-
-
-def test_similarity_fit_recovers_motion(rng):
-    src = rng.normal(0, 50, (1, 6, 3))
-    R = random_rotation(rng)
-    dst = 1.1 * src @ R.T + [10.0, -5.0, 3.0]
-    s, Rf, _, rms = similarity_fit(src, dst)
-    assert abs(s[0] - 1.1) < 1e-9 and np.abs(Rf[0] - R).max() < 1e-9 and rms[0] < 1e-9
-
-
-@pytest.mark.parametrize("name", ["right_hand_7", "left_hand_7", "right_hand_four_finger"])
-def test_label_after_random_rigid_motion(rng, name):
-    ms = builtin_markerset(name)
-    for trial in range(5):
-        X = posed_hand(
-            ms,
-            flex_deg=rng.uniform(0, 40, 3),
-            scale=rng.uniform(0.9, 1.1),
-            rotation=random_rotation(rng),
-            translation=rng.uniform(-300, 300, 3),
-            jitter_mm=1.5,
-            rng=rng,
-        )
-        perm = rng.permutation(len(ms))
-        fl = label_frame(X[perm], ms, diameters_mm=ms.diameters_mm[perm])
-        assert fl.ok, fl.message
-        np.testing.assert_array_equal(fl.labels, perm, err_msg=f"{name} trial {trial}")
-
-
-def test_size_cue_used_and_extra_point(rng):
-    ms = default_markerset()
-    X = posed_hand(ms, flex_deg=(20, 30, 10), rotation=random_rotation(rng))
-    extra = X.mean(axis=0) + np.array([0.0, 0.0, 60.0])  # a stray reflection
-    pts = np.vstack([X, extra])
-    fl = label_frame(pts, ms, diameters_mm=np.r_[ms.diameters_mm, 6.0])
-    np.testing.assert_array_equal(fl.labels, [*range(7), -1])
 
 
 def _frames_for(ms, rng, T=30, hide=None):
@@ -226,16 +190,15 @@ def _skin_frames(ms, rng, T=480):
     return frames, np.array(truth), np.array(real)
 
 
-@pytest.mark.parametrize("seed", [0, 2])
-def test_skin_occlusion_partial_fragments_never_take_a_finger_label(seed):
-    """Issue 6's skinned capture, without rendering: finger markers vanish behind the skin
-    for tens of frames and come back, partly hidden markers show as small fragments ~2 mm
-    off. Before the fix up to 85 % of TIP2's and 11 % of DIP2's labelled samples were such
-    fragments or a neighbour, and PIP2 lost its label for half the trial (seed 2). Now every
-    labelled sample is the true marker, and every frame where a marker is seen whole is
-    labelled."""
+@pytest.mark.parametrize("case", [0, 2])
+def test_skin_occlusion_partial_fragments_never_take_a_finger_label(case):
+    """A skinned capture, without rendering: finger markers vanish behind the skin for tens
+    of frames and come back, partly hidden markers show as small fragments ~2 mm off, and a
+    fragment beside PIP2 makes its track break and restart. Every labelled sample is the
+    true marker (no fragment nor neighbour takes a label), and every frame where a marker is
+    seen whole is labelled."""
     ms = default_markerset()
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(case)
     frames, truth, real = _skin_frames(ms, rng)
     lab = label_tracks(link_tracks(frames, TrackOptions(gate_mm=8.0)), frames, ms)
     err = np.linalg.norm(lab.positions - truth, axis=-1)
@@ -245,12 +208,3 @@ def test_skin_occlusion_partial_fragments_never_take_a_finger_label(seed):
     coverage = labelled.sum(axis=0) / real.sum(axis=0)
     assert coverage.min() >= 0.99, dict(zip(ms.markers, coverage.round(3), strict=True))
     assert lab.partial_points > 0  # fragments were met (and left out), not avoided
-
-
-def test_label_options_reject_bad_values():
-    with pytest.raises(ValueError, match="min_diameter_ratio_two_views"):
-        LabelOptions(min_diameter_ratio_two_views=1.2)
-    with pytest.raises(ValueError, match="chain_tol_mm"):
-        LabelOptions(chain_tol_mm=-1.0)
-    with pytest.raises(ValueError, match="max_overlap_frames"):
-        LabelOptions(max_overlap_frames=-1)

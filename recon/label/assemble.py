@@ -1,0 +1,133 @@
+"""Assembly: the labelled samples per frame and marker, from the tracks' labels.
+
+A sample is left out when its point looks like a partly hidden marker (its diameter below
+``min_diameter_ratio`` × the marker's reference diameter, ``min_diameter_ratio_two_views``
+for a point seen by two cameras), and where one marker has two tracks in a frame (which
+point is right is unknown).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from recon.label.state import Trial
+
+__all__ = ["Assembled", "assemble", "reference_diameters"]
+
+
+def _frozen(a) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True)
+class Assembled:
+    """The labelled samples of a trial (arrays read-only).
+
+    Attributes
+    ----------
+    positions : (T, M, 3) float
+        mm, NaN in gaps.
+    residual : (T, M) float
+        px, NaN in gaps.
+    views : (T, M) int
+        Cameras that saw the sample, 0 in gaps.
+    diameter : (T, M) float
+        Estimated marker diameter, mm (NaN unknown or in gaps).
+    owner : (T, M) int
+        The track of each sample, -1 in gaps.
+    unlabelled : int
+        Points on unlabelled tracks.
+    partial : int
+        Labelled samples left out as partly hidden markers.
+    """
+
+    positions: np.ndarray
+    residual: np.ndarray
+    views: np.ndarray
+    diameter: np.ndarray
+    owner: np.ndarray
+    unlabelled: int
+    partial: int
+
+    def __post_init__(self) -> None:
+        for name in ("positions", "residual", "views", "diameter", "owner"):
+            _frozen(getattr(self, name))
+
+    def without(self, drop: np.ndarray) -> Assembled:
+        """The same with the (T, M) samples ``drop`` made gaps."""
+        positions = self.positions.copy()
+        residual = self.residual.copy()
+        views = self.views.copy()
+        diameter = self.diameter.copy()
+        owner = self.owner.copy()
+        positions[drop] = np.nan
+        residual[drop] = np.nan
+        views[drop] = 0
+        diameter[drop] = np.nan
+        owner[drop] = -1
+        return Assembled(positions, residual, views, diameter, owner, self.unlabelled, self.partial)
+
+
+def assemble(
+    trial: Trial, track_label: np.ndarray, ref_diameter: np.ndarray | None = None
+) -> Assembled:
+    """The labelled samples per frame and marker under ``track_label`` (K,), without partly
+    hidden markers (diameter below the ratio × ``ref_diameter`` (M,), default the marker
+    set's) and without frames where one marker has two tracks."""
+    tracks, frames, opt = trial.tracks, trial.frames, trial.options
+    ref = trial.markerset.diameters_mm if ref_diameter is None else ref_diameter
+    T, K, M = tracks.n_frames, tracks.n_tracks, trial.n_markers
+    positions = np.full((T, M, 3), np.nan)
+    residual = np.full((T, M), np.nan)
+    diameter = np.full((T, M), np.nan)
+    views = np.zeros((T, M), dtype=np.int64)
+    owner = np.full((T, M), -1, dtype=np.int64)
+    unlabelled = partial = 0
+    for k in range(K):
+        rows = np.nonzero(tracks.point_index[:, k] >= 0)[0]
+        if track_label[k] < 0:
+            unlabelled += len(rows)
+            continue
+        m = track_label[k]
+        for t in rows:
+            i = tracks.point_index[t, k]
+            d = frames[t].diameter_mm[i]
+            n_views = int((frames[t].blob_index[i] >= 0).sum())
+            ratio = opt.min_diameter_ratio if n_views > 2 else opt.min_diameter_ratio_two_views
+            if np.isfinite(d) and d < ratio * ref[m]:
+                partial += 1
+                continue
+            positions[t, m] = frames[t].points[i]
+            residual[t, m] = frames[t].residual_px[i]
+            diameter[t, m] = d
+            views[t, m] = n_views
+            owner[t, m] = k
+    # Frames where two tracks of one marker overlap: which point is right is unknown.
+    double = np.zeros((T, M), bool)
+    for m in range(M):
+        ks = np.nonzero(track_label == m)[0]
+        if len(ks) > 1:
+            double[:, m] = (tracks.point_index[:, ks] >= 0).sum(axis=1) > 1
+    return Assembled(positions, residual, views, diameter, owner, unlabelled, partial).without(
+        double
+    )
+
+
+def reference_diameters(trial: Trial, out: Assembled) -> np.ndarray:
+    """(M,) mm: each marker's median estimated diameter over its samples seen by at least
+    ``reliable_min_views`` cameras (the blob-size estimate of a whole marker in this capture,
+    which lighting and thresholds bias a little), clipped to ``reference_diameter_range`` ×
+    the marker set's; the marker set's where there are fewer than ``min_reference_samples``."""
+    opt = trial.options
+    lo, hi = opt.reference_diameter_range
+    nominal = trial.markerset.diameters_mm
+    out_d = nominal.astype(float).copy()
+    for m in range(len(nominal)):
+        d = out.diameter[(out.views[:, m] >= opt.reliable_min_views), m]
+        d = d[np.isfinite(d)]
+        if len(d) >= opt.min_reference_samples:
+            out_d[m] = np.clip(np.median(d), lo * nominal[m], hi * nominal[m])
+    return out_d

@@ -1,0 +1,157 @@
+"""Plausibility: which labelled samples to leave out as gaps rather than trust.
+
+- *partly hidden markers* (:func:`partly_hidden`): points much smaller than a marker (skin or
+  another marker covers part of the disc, so the centroid is millimetres off) take no label;
+- *learned finger geometry* (:func:`chain_ranges`, :func:`chain_check`): the range of every
+  distance between two markers of one finger is learnt from the reliable samples of the
+  trial; samples that break a range are refuted, and a track refuted in most of its frames
+  loses its label (:func:`refute_tracks`);
+- *ghosts* (:func:`drop_ghosts`): short finger tracks only two cameras ever see.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+
+import numpy as np
+
+from recon.label.assemble import Assembled
+from recon.label.state import LabelState, Trial
+from recon.markerset import MarkerSet
+from recon.match import FramePoints
+
+__all__ = [
+    "chain_check",
+    "chain_ranges",
+    "drop_ghosts",
+    "forget_finger_labels",
+    "partly_hidden",
+    "refute_tracks",
+]
+
+
+def partly_hidden(fp: FramePoints, diameter_mm, ratio: float) -> np.ndarray:
+    """(N,) bool: points smaller than ``ratio × diameter_mm`` (a scalar or (N,)); points
+    without a diameter estimate are never."""
+    d = np.asarray(fp.diameter_mm, float)
+    return np.isfinite(d) & (d < ratio * np.asarray(diameter_mm, float))
+
+
+def chain_ranges(trial: Trial, out: Assembled) -> dict[tuple[int, int], tuple[float, float]]:
+    """(lo, hi) mm of each within-finger marker distance (a, b in chain order), over the
+    frames where both markers and every marker between them on the finger are reliable (seen
+    by ≥ ``reliable_min_views`` cameras, diameter within ``reliable_diameter_frac`` of the
+    marker's or unknown): the ``range_percentiles`` of the distance, so a few wrong labels do
+    not widen the range. Requiring the markers between leaves out the frames where wrong
+    labels occur (a tip whose middle markers are hidden). Pairs with fewer than
+    ``min_range_frames`` such frames get none."""
+    opt, ms = trial.options, trial.markerset
+    p_lo, p_hi = opt.range_percentiles
+    ok = out.views >= opt.reliable_min_views
+    d = out.diameter
+    dm = ms.diameters_mm[None]
+    ok &= ~np.isfinite(d) | (np.abs(d - dm) <= opt.reliable_diameter_frac * dm)
+    ok &= np.isfinite(out.positions[..., 0])
+    ranges = {}
+    for chain in ms.chain_indices.values():
+        chain = list(chain)
+        for i, j in itertools.combinations(range(len(chain)), 2):
+            full = ok[:, chain[i : j + 1]].all(axis=1)
+            if full.sum() < opt.min_range_frames:
+                continue
+            a, b = chain[i], chain[j]
+            dist = np.linalg.norm(out.positions[full, a] - out.positions[full, b], axis=1)
+            ranges[(int(a), int(b))] = (
+                float(np.percentile(dist, p_lo)),
+                float(np.percentile(dist, p_hi)),
+            )
+    return ranges
+
+
+def chain_check(
+    positions: np.ndarray,
+    ranges: Mapping[tuple[int, int], tuple[float, float]],
+    markerset: MarkerSet,
+    tol_mm: float,
+) -> np.ndarray:
+    """(T, M) bool: finger samples of ``positions`` (T, M, 3) whose distances to the other
+    markers of their finger leave the learned ``ranges`` by more than ``tol_mm``. Per frame,
+    the marker with the most violations goes first (the most distal on a tie; never the
+    knuckle, a hand marker), until the rest agree."""
+    T, M = positions.shape[:2]
+    refuted = np.zeros((T, M), bool)
+    if not ranges:
+        return refuted
+    hand = set(markerset.hand_indices.tolist())
+    seen = np.isfinite(positions[..., 0])
+    for chain in markerset.chain_indices.values():
+        pairs = [(a, b) for a, b in itertools.combinations(chain, 2) if (a, b) in ranges]
+        if not pairs:
+            continue
+        bad = np.zeros((T, len(pairs)), bool)
+        for p, (a, b) in enumerate(pairs):
+            lo, hi = ranges[(a, b)]
+            dist = np.linalg.norm(positions[:, a] - positions[:, b], axis=1)
+            bad[:, p] = seen[:, a] & seen[:, b] & ((dist < lo - tol_mm) | (dist > hi + tol_mm))
+        for t in np.nonzero(bad.any(axis=1))[0]:
+            alive = [m for m in chain if seen[t, m]]
+            active = {p for p in range(len(pairs)) if bad[t, p]}
+            while active:
+                votes = {m: 0 for m in alive if m not in hand}
+                for p in active:
+                    for m in pairs[p]:
+                        if m in votes:
+                            votes[m] += 1
+                if not votes:
+                    break
+                worst = max(votes, key=lambda m: (votes[m], list(chain).index(m)))
+                refuted[t, worst] = True
+                alive.remove(worst)
+                active = {p for p in active if worst not in pairs[p]}
+    return refuted
+
+
+def forget_finger_labels(trial: Trial, state: LabelState) -> LabelState:
+    """Finger tracks not seen at the key frame lose their labels (to be labelled again under
+    the learned finger geometry)."""
+    at_key = trial.tracks.point_index[state.key_frame] >= 0
+    hand = trial.hand
+    lab = state.track_label
+    return state.without_labels(
+        k for k in range(len(lab)) if lab[k] >= 0 and int(lab[k]) not in hand and not at_key[k]
+    )
+
+
+def refute_tracks(
+    trial: Trial, state: LabelState, out: Assembled, refuted: np.ndarray
+) -> LabelState:
+    """Tracks whose samples in ``out`` are ``refuted`` (T, M) in more than
+    ``refute_track_fraction`` of their frames lose their labels for good."""
+    lose = []
+    for k in np.nonzero(state.track_label >= 0)[0]:
+        m = int(state.track_label[k])
+        own = out.owner[:, m] == k
+        if own.any() and refuted[own, m].mean() > trial.options.refute_track_fraction:
+            lose.append((int(k), m))
+    return state.with_banned(lose).without_labels(k for k, _ in lose)
+
+
+def drop_ghosts(trial: Trial, state: LabelState, out: Assembled) -> tuple[Assembled, int]:
+    """Leave out the samples of finger tracks shorter than ``min_two_view_track_frames``
+    whose points two cameras at most see (likely ghosts: two rays of different markers
+    that happen to meet where the marker could be); returns the samples and their count."""
+    tracks, frames = trial.tracks, trial.frames
+    hand = trial.hand
+    length = tracks.stop - tracks.start
+    short = (state.track_label >= 0) & (length < trial.options.min_two_view_track_frames)
+    drop = np.zeros(out.owner.shape, bool)
+    for k in np.nonzero(short)[0]:
+        m = int(state.track_label[k])
+        if m in hand:
+            continue
+        rows = np.nonzero(tracks.point_index[:, k] >= 0)[0]
+        nv = [(frames[t].blob_index[tracks.point_index[t, k]] >= 0).sum() for t in rows]
+        if max(nv) <= 2:
+            drop[:, m] |= out.owner[:, m] == k
+    return out.without(drop), int(drop.sum())
