@@ -179,5 +179,5 @@ def fit_hand(
     if best is None or len(best) < 3:
         return "hand markers not found"
     ms_ = sorted(best)
-    pose, _ = fit_pose(tmpl[ms_], P[[best[m] for m in ms_]], (0.8, 1.25))
+    pose, _ = fit_pose(tmpl[ms_], P[[best[m] for m in ms_]], opt.scale_range)
     return HandFit({m: i for m, i in best.items() if m not in fixed}, pose)

@@ -77,6 +77,17 @@ def test_three_fixed_hand_markers_give_the_pose_without_hypotheses(rng):
     np.testing.assert_allclose(found.pose.place(ms.positions_mm), X, atol=1e-9)
 
 
+def test_the_scale_range_holds_for_the_final_fit(rng):
+    """A hand 20 % larger than the template, fitted with the scale held within ±5 %: the pose
+    the fingers are labelled with keeps to that range."""
+    ms, _, _, X = _moved_hand(rng, scale=1.2)
+    hand = ms.hand_indices
+    opt = LabelOptions(scale_range=(0.95, 1.05))
+    found = fit_hand(X[hand], ms.diameters_mm[hand], ms, {}, np.ones(4, bool), opt)
+    assert isinstance(found, HandFit) and len(found.assignment) >= 3
+    assert found.pose.scale == 1.05
+
+
 def test_no_hand_says_why(rng):
     ms, _, _, X = _moved_hand(rng)
     opt = LabelOptions()
