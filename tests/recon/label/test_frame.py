@@ -7,7 +7,8 @@ import pytest
 
 from recon.label import LabelOptions, label_frame
 from recon.markerset import builtin_markerset, default_markerset
-from tests.recon.synthetic import posed_hand, random_rotation
+from synth_render.fixtures.hands import posed_hand
+from synth_render.fixtures.rotations import random_rotation
 
 
 @pytest.mark.parametrize("name", ["right_hand_7", "left_hand_7", "right_hand_four_finger"])

@@ -8,7 +8,7 @@ import pytest
 from recon.label import LabelOptions
 from recon.label.handfit import HandFit, HandPose, anchor_triple, fit_hand, fit_pose, size_cost
 from recon.markerset import default_markerset
-from tests.recon.synthetic import random_rotation
+from synth_render.fixtures.rotations import random_rotation
 
 
 def test_anchor_triple_is_the_farthest_pair_then_the_farthest_from_their_line():

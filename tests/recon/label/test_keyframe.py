@@ -14,8 +14,8 @@ from recon.label.keyframe import (
 )
 from recon.label.state import LabelState
 from recon.markerset import default_markerset
+from synth_render.fixtures.rotations import random_rotation
 from tests.recon.label.cases import frame, static_trial, tracks_of, trial_of
-from tests.recon.synthetic import random_rotation
 
 
 def _three_frames(ms):
