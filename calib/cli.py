@@ -44,14 +44,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("-o", "--output", required=True, metavar="RIG", help="rig file to write")
     parser.add_argument("--report", metavar="DIR", help="write report.txt/json and coverage PNGs")
-    origins = [WorldFrame.FIRST_CAMERA, WorldFrame.BOARD, WorldFrame.WAND]
     add_option(
         parser,
         "--origin",
         CalibrationOptions,
         "origin",
-        choices=origins,
-        metavar="{" + ",".join(origins) + "}",
+        choices=[WorldFrame.FIRST_CAMERA, WorldFrame.BOARD, WorldFrame.WAND],
         help="world frame: first camera, a board on the floor, or a static non-collinear wand",
     )
     parser.add_argument(
@@ -72,14 +70,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="lframe4",
         help="the static target's wand TOML or built-in name (default: lframe4)",
     )
-    ups = [UpAxis.Y, UpAxis.Z]
     add_option(
         parser,
         "--up",
         CalibrationOptions,
         "up",
-        choices=ups,
-        metavar="{" + ",".join(ups) + "}",
+        choices=[UpAxis.Y, UpAxis.Z],
         help="world up axis",
     )
     add_option(

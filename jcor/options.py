@@ -45,20 +45,23 @@ def option_default(options_cls: type, name: str) -> Any:
     raise AttributeError(f"{options_cls.__name__} has no field {name!r}")
 
 
-def enum_choice(enum_cls: type[enum.Enum]):
+def enum_choice(enum_cls: type[enum.Enum], allowed=None):
     """An argparse ``type=`` that turns a value into a member of ``enum_cls``.
 
-    A wrong value gives argparse's usual one-line error listing the allowed values.
+    ``allowed`` restricts it to some members. A wrong value gives argparse's usual one-line
+    error listing the allowed values.
     """
+    members = list(enum_cls) if allowed is None else [enum_cls(m) for m in allowed]
 
     def convert(text: str) -> enum.Enum:
         try:
-            return enum_cls(text)
+            value = enum_cls(text)
         except ValueError:
-            allowed = ", ".join(str(m.value) for m in enum_cls)
-            raise argparse.ArgumentTypeError(
-                f"invalid choice: {text!r} (choose from {allowed})"
-            ) from None
+            value = None
+        if value not in members:
+            names = ", ".join(str(m.value) for m in members)
+            raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from {names})")
+        return value
 
     convert.__name__ = enum_cls.__name__
     return convert
@@ -107,8 +110,8 @@ def add_option(
     -----
     A bool field whose default is False becomes a ``store_true`` flag; one whose default is
     True needs a ``--no-...`` flag and becomes ``store_false``. An enum field gets
-    ``type=``:func:`enum_choice` and ``choices`` of its members; other fields get the type of
-    their default unless ``type=`` is given.
+    ``type=``:func:`enum_choice` and ``choices`` of its members (or the subset passed as
+    ``choices=``); other fields get the type of their default unless ``type=`` is given.
     """
     value = option_default(options_cls, name) if default is _MISSING else default
     flags = (flag,) if isinstance(flag, str) else tuple(flag)
@@ -120,9 +123,10 @@ def add_option(
         return parser.add_argument(*flags, default=value, help=help, **kwargs)
     enum_cls = kwargs.pop("enum", None) or (type(value) if isinstance(value, enum.Enum) else None)
     if enum_cls is not None:
-        kwargs.setdefault("type", enum_choice(enum_cls))
-        kwargs.setdefault("choices", list(enum_cls))
-        kwargs.setdefault("metavar", "{" + ",".join(str(m.value) for m in enum_cls) + "}")
+        # The converter checks the choices (argparse's own check would print enum reprs).
+        allowed = list(kwargs.pop("choices", None) or enum_cls)
+        kwargs.setdefault("type", enum_choice(enum_cls, allowed))
+        kwargs.setdefault("metavar", "{" + ",".join(str(m.value) for m in allowed) + "}")
     elif value is not None and "type" not in kwargs and kwargs.get("action") is None:
         item = value[0] if isinstance(value, tuple | list) and value else value
         if isinstance(item, int | float | str):

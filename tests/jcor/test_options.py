@@ -75,6 +75,15 @@ def test_a_wrong_choice_lists_the_allowed_values():
     assert enum_choice(Colour)("red") is Colour.RED
 
 
+def test_choices_can_be_a_subset_of_the_enum():
+    p = argparse.ArgumentParser(prog="t", exit_on_error=False)
+    add_option(p, "--colour", Opts, "colour", choices=[Colour.BLUE], help="colour")
+    assert "--colour {blue}" in p.format_help()
+    assert p.parse_args(["--colour", "blue"]).colour is Colour.BLUE
+    with pytest.raises(argparse.ArgumentError, match=r"invalid choice: 'red' \(choose from blue\)"):
+        p.parse_args(["--colour", "red"])
+
+
 def test_misuse_is_refused():
     p = argparse.ArgumentParser()
     with pytest.raises(ValueError, match=r"needs a --no-\.\.\. flag"):
