@@ -88,15 +88,18 @@ class RigidTransform:
         return p @ self.rotation.T + self.translation
 
 
-def fit_similarity(
+def fit_similarities(
     src, dst, *, with_scale: bool = True, scale_range: tuple[float, float] | None = None
-) -> tuple[float, RigidTransform]:
-    """Least-squares ``dst ≈ s · R @ src + t`` (Umeyama 1991).
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least-squares ``dst ≈ s · R @ src + t`` (Umeyama 1991) for a batch of point sets.
+
+    The one similarity fit of the project: :func:`fit_similarity` is its single-set form with
+    NaN rows ignored. Proper rotations only.
 
     Parameters
     ----------
-    src, dst : (N, 3) float
-        Corresponding points; rows with NaN are ignored. N ≥ 3 (two for collinear data; the
+    src, dst : (B, N, 3) float
+        B sets of N corresponding points, all finite; N ≥ 3 (two for collinear data: the
         rotation about the line is then arbitrary but proper).
     with_scale : bool
         False gives the rigid fit (Kabsch), s = 1.
@@ -107,9 +110,10 @@ def fit_similarity(
 
     Returns
     -------
-    scale : float
-    b_from_a : RigidTransform
-        The rotation and translation; apply as ``scale * R @ x + t``.
+    scale : (B,) float
+    rotation : (B, 3, 3) float
+    translation : (B, 3) float
+        Apply as ``scale * R @ x + t``.
     """
     if scale_range is not None:
         if not with_scale:
@@ -117,28 +121,63 @@ def fit_similarity(
         lo, hi = scale_range
         if not 0 < lo <= hi:
             raise ValueError(f"scale_range: need 0 < lo ≤ hi, got {scale_range}")
+    a = check_shape("src", src, ("B", "N", 3))
+    b = check_shape("dst", dst, ("B", "N", 3))
+    if a.shape != b.shape:
+        raise ValueError(f"dst: expected shape {a.shape} like src, got {b.shape}")
+    n = a.shape[1]
+    if n < 2:
+        raise ValueError(f"fit_similarity: needs at least 2 finite point pairs, got {n}")
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError("fit_similarities: src and dst must be finite (drop NaN rows first)")
+    ma, mb = a.mean(axis=1), b.mean(axis=1)
+    ac, bc = a - ma[:, None], b - mb[:, None]
+    cov = np.einsum("bni,bnj->bij", bc, ac) / n
+    u, sv, vt = np.linalg.svd(cov)
+    d = np.ones((a.shape[0], 3))
+    d[np.linalg.det(u) * np.linalg.det(vt) < 0, 2] = -1.0
+    R = np.einsum("bij,bj,bjk->bik", u, d, vt)
+    var_a = (ac**2).sum(axis=(1, 2)) / n
+    scale = np.ones(a.shape[0])
+    if with_scale:
+        pos = var_a > 0
+        scale[pos] = (sv * d).sum(axis=1)[pos] / var_a[pos]
+    if scale_range is not None:
+        scale = np.clip(scale, lo, hi)
+    t = mb - scale[:, None] * np.einsum("bij,bj->bi", R, ma)
+    return scale, R, t
+
+
+def fit_similarity(
+    src, dst, *, with_scale: bool = True, scale_range: tuple[float, float] | None = None
+) -> tuple[float, RigidTransform]:
+    """Least-squares ``dst ≈ s · R @ src + t`` for one point set (:func:`fit_similarities`).
+
+    Parameters
+    ----------
+    src, dst : (N, 3) float
+        Corresponding points; rows with NaN are ignored. N ≥ 3 (two for collinear data; the
+        rotation about the line is then arbitrary but proper).
+    with_scale, scale_range
+        As in :func:`fit_similarities`.
+
+    Returns
+    -------
+    scale : float
+    b_from_a : RigidTransform
+        The rotation and translation; apply as ``scale * R @ x + t``.
+    """
     a = check_shape("src", src, ("N", 3))
     b = check_shape("dst", dst, ("N", 3))
     if a.shape != b.shape:
         raise ValueError(f"dst: expected shape {a.shape} like src, got {b.shape}")
     ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
-    a, b = a[ok], b[ok]
-    if a.shape[0] < 2:
-        raise ValueError(f"fit_similarity: needs at least 2 finite point pairs, got {a.shape[0]}")
-    ma, mb = a.mean(axis=0), b.mean(axis=0)
-    ac, bc = a - ma, b - mb
-    cov = bc.T @ ac / a.shape[0]
-    u, s, vt = np.linalg.svd(cov)
-    d = np.ones(3)
-    if np.linalg.det(u) * np.linalg.det(vt) < 0:
-        d[2] = -1.0
-    R = u @ np.diag(d) @ vt
-    var_a = float((ac**2).sum() / a.shape[0])
-    scale = float((s * d).sum() / var_a) if with_scale and var_a > 0 else 1.0
-    if scale_range is not None:
-        scale = float(np.clip(scale, lo, hi))
-    t = mb - scale * R @ ma
-    return scale, RigidTransform(R, t)
+    if ok.sum() < 2:
+        raise ValueError(f"fit_similarity: needs at least 2 finite point pairs, got {ok.sum()}")
+    scale, R, t = fit_similarities(
+        a[ok][None], b[ok][None], with_scale=with_scale, scale_range=scale_range
+    )
+    return float(scale[0]), RigidTransform(R[0], t[0])
 
 
 def rotation_angle_deg(a: RigidTransform, b: RigidTransform) -> float:

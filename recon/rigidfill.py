@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.transform import fit_similarity
+from calib.transform import fit_similarities, fit_similarity
 from recon.gapfill import Gap
 from recon.markerset import MarkerSet
 from recon.trajectory import Trajectory
@@ -57,12 +57,10 @@ def _reference_shape(P: np.ndarray, ok: np.ndarray) -> np.ndarray | None:
     if len(full) == 0:
         return None
     ref = P[full[0]].copy()
+    src = P[full]
     for _ in range(2):
-        acc = np.zeros_like(ref)
-        for t in full:
-            R, tr = _rigid_fit(P[t], ref)
-            acc += P[t] @ R.T + tr
-        ref = acc / len(full)
+        _, R, tr = fit_similarities(src, np.broadcast_to(ref, src.shape), with_scale=False)
+        ref = (np.einsum("bij,bnj->bni", R, src) + tr[:, None, :]).mean(axis=0)
     return ref
 
 

@@ -15,11 +15,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.transform import fit_similarity
+from calib.transform import fit_similarities
 from recon.label.options import LabelOptions
 from recon.markerset import MarkerSet
 
-__all__ = ["HandFit", "HandPose", "anchor_triple", "fit_hand", "fit_pose", "size_cost"]
+__all__ = [
+    "HandFit",
+    "HandPose",
+    "anchor_triple",
+    "fit_hand",
+    "fit_pose",
+    "fit_poses",
+    "size_cost",
+]
 
 _FORBIDDEN = 1e6  # cost of a marker-point pair the hypothesis does not allow
 
@@ -66,15 +74,23 @@ class HandFit:
     pose: HandPose
 
 
+def fit_poses(src, dst, scale_range: tuple[float, float]) -> tuple[list[HandPose], np.ndarray]:
+    """Similarity fits of template points ``src`` (B, n, 3) to frame points ``dst`` (B, n, 3),
+    the scale clipped to ``scale_range``, in one batch; returns the B poses and their RMS
+    distances after the fit ``(B,)`` mm."""
+    src = np.asarray(src, float)
+    dst = np.asarray(dst, float)
+    scale, R, t = fit_similarities(src, dst, scale_range=scale_range)
+    fit = scale[:, None, None] * np.einsum("bij,bnj->bni", R, src) + t[:, None, :]
+    rms = np.sqrt(((fit - dst) ** 2).sum(axis=2).mean(axis=1))
+    return [HandPose(float(s), r, v) for s, r, v in zip(scale, R, t, strict=True)], rms
+
+
 def fit_pose(src, dst, scale_range: tuple[float, float]) -> tuple[HandPose, float]:
     """Similarity fit of template points ``src`` (n, 3) to frame points ``dst`` (n, 3), the
     scale clipped to ``scale_range``; returns the pose and the RMS distance after the fit, mm."""
-    src = np.asarray(src, float)
-    dst = np.asarray(dst, float)
-    scale, T = fit_similarity(src, dst, scale_range=scale_range)
-    fit = scale * (src @ T.rotation.T) + T.translation
-    rms = float(np.sqrt(((fit - dst) ** 2).sum(axis=1).mean()))
-    return HandPose(scale, T.rotation, T.translation), rms
+    poses, rms = fit_poses(np.asarray(src, float)[None], np.asarray(dst, float)[None], scale_range)
+    return poses[0], float(rms[0])
 
 
 def anchor_triple(template: np.ndarray) -> list[int]:
@@ -150,8 +166,7 @@ def fit_hand(
     C = C[keep]
     if len(C) == 0:
         return "no point triple matches the hand's shape"
-    fits = [fit_pose(tmpl[anchors], P[c], opt.scale_range) for c in C]
-    rms = np.array([r for _, r in fits])
+    poses, rms = fit_poses(np.broadcast_to(tmpl[anchors], (len(C), 3, 3)), P[C], opt.scale_range)
     # Score the best hypotheses over all hand markers.
     cost_size = opt.size_weight * size_cost(diam[None, :], dtm[hand][:, None])
     base = np.tile(free, (len(hand), 1))
@@ -162,7 +177,7 @@ def fit_hand(
     rows = [list(hand).index(a) for a in anchors]
     best_cost, best = np.inf, None
     for b in np.argsort(rms, kind="stable")[: opt.max_hand_hypotheses]:
-        pose = fits[b][0]
+        pose = poses[b]
         pred = pose.scale * (tmpl[hand] @ pose.rotation.T) + pose.translation
         cost_m = np.linalg.norm(pred[:, None, :] - P[None, :, :], axis=-1) + cost_size
         allowed = base.copy()

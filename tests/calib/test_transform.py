@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calib.transform import RigidTransform, fit_similarity, look_at, rotation_angle_deg
+from calib.transform import (
+    RigidTransform,
+    fit_similarities,
+    fit_similarity,
+    look_at,
+    rotation_angle_deg,
+)
 
 
 def test_fit_similarity_recovers_random_similarities(rng):
@@ -97,3 +103,23 @@ def test_look_at_rejects_degenerate_views():
         look_at([np.nan, 0, 0], [0, 0, 0])
     with pytest.raises(ValueError, match="target_world"):
         look_at([0, 0, 10], [0, 0])
+
+
+def test_batched_fits_equal_the_single_fit(rng):
+    src = rng.normal(scale=50.0, size=(6, 5, 3))
+    dst = np.empty_like(src)
+    for b in range(len(src)):
+        T = RigidTransform.from_rvec(rng.normal(size=3), rng.normal(scale=100.0, size=3))
+        dst[b] = 1.1 * src[b] @ T.rotation.T + T.translation + rng.normal(scale=0.1, size=(5, 3))
+    s, R, t = fit_similarities(src, dst, scale_range=(0.9, 1.05))
+    assert s.shape == (6,) and R.shape == (6, 3, 3) and t.shape == (6, 3)
+    np.testing.assert_allclose(s, 1.05)  # clipped
+    for b in range(len(src)):
+        s1, T1 = fit_similarity(src[b], dst[b], scale_range=(0.9, 1.05))
+        assert s1 == pytest.approx(s[b], abs=1e-12)
+        np.testing.assert_allclose(T1.rotation, R[b], atol=1e-12)
+        np.testing.assert_allclose(T1.translation, t[b], atol=1e-9)
+    with pytest.raises(ValueError, match="must be finite"):
+        fit_similarities(np.full((1, 3, 3), np.nan), np.zeros((1, 3, 3)))
+    with pytest.raises(ValueError, match=r"dst: expected shape \(6, 5, 3\)"):
+        fit_similarities(src, dst[:, :4])
