@@ -27,7 +27,7 @@ class Parallelism(StrEnum):
 
 @dataclass(frozen=True, kw_only=True)
 class ReconOptions:
-    """Options of :func:`reconstruct`.
+    """Options of :func:`recon.pipeline.reconstruct`.
 
     Attributes
     ----------

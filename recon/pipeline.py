@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calib.rig import Rig
 from jcor.errors import JcorError
 from recon.capture_detect import detect_capture
 from recon.frames import Capture, capture_rate_hz, open_capture
@@ -34,7 +35,7 @@ log = logging.getLogger(__name__)
 
 _MATCH_CHUNK = 64  # frame sets matched and triangulated in one vectorised call
 
-__all__ = ["ReconOptions", "ReconResult", "reconstruct"]
+__all__ = ["ReconOptions", "ReconResult", "open_inputs", "reconstruct"]
 
 
 @dataclass(frozen=True)
@@ -73,14 +74,40 @@ def _gate_from_markerset(ms: MarkerSet) -> float:
     return max(0.4 * float(d.min()), 3.0)
 
 
-def _load_rig(rig):
-    from calib.rig import Rig
+def open_inputs(
+    capture: str | os.PathLike | Capture,
+    rig,
+    markerset: MarkerSet | str | os.PathLike | None,
+    *,
+    strict: bool = False,
+) -> tuple[Capture, Rig, MarkerSet]:
+    """The capture, rig and marker set of a reconstruction, from objects or from files.
 
-    if isinstance(rig, Rig):
-        return rig
+    Raises
+    ------
+    InputFileError
+        A file that cannot be read; a capture folder without a camera of the rig.
+    JcorError
+        An in-memory capture whose cameras are not all in the rig.
+    """
     from calib.rigfile import read_rig
 
-    return read_rig(rig)
+    rig = rig if isinstance(rig, Rig) else read_rig(rig)
+    if markerset is None:
+        ms = default_markerset()
+    elif isinstance(markerset, MarkerSet):
+        ms = markerset
+    else:
+        ms = read_markerset(markerset)
+    if not isinstance(capture, Capture):
+        return open_capture(capture, rig.names, strict=strict), rig, ms
+    unknown = [n for n in capture.names if n not in rig.names]
+    if unknown:
+        raise JcorError(
+            f"capture cameras {', '.join(unknown)} are not in the rig "
+            f"(rig cameras: {', '.join(rig.names)})"
+        )
+    return capture, rig, ms
 
 
 def reconstruct(
@@ -122,23 +149,7 @@ def reconstruct(
     from recon.rigidfill import fill_gaps_rigid
 
     opt = options or ReconOptions()
-    rig = _load_rig(rig)
-    if markerset is None:
-        ms = default_markerset()
-    elif isinstance(markerset, MarkerSet):
-        ms = markerset
-    else:
-        ms = read_markerset(markerset)
-    if isinstance(capture, Capture):
-        cap = capture
-        unknown = [n for n in cap.names if n not in rig.names]
-        if unknown:
-            raise JcorError(
-                f"capture cameras {', '.join(unknown)} are not in the rig "
-                f"(rig cameras: {', '.join(rig.names)})"
-            )
-    else:
-        cap = open_capture(capture, rig.names, strict=opt.strict)
+    cap, rig, ms = open_inputs(capture, rig, markerset, strict=opt.strict)
     if cap.n_frames == 0:
         raise JcorError("the capture holds no frames")
     cams = [rig.camera(n) for n in cap.names]
