@@ -202,8 +202,10 @@ def reconstruct(
     )
     if lab.never_found and not opt.allow_missing_markers:
         raise JcorError(
-            f"marker set {ms.name}: markers never found in {T} frames: "
-            f"{', '.join(lab.never_found)}; check the marker set, or allow missing markers"
+            f"marker set {ms.name}: markers never found in {T} frame{'s' if T != 1 else ''}: "
+            f"{', '.join(lab.never_found)} (not seen, or seen by two cameras at most and left "
+            "out as likely ghosts); check the marker set and the camera views, or allow missing "
+            "markers (--allow-missing-markers)"
         )
     rate = opt.rate_hz or capture_rate_hz(cap) or 120.0
     measured = Trajectory(

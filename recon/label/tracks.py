@@ -45,7 +45,9 @@ class Labelling:
     unlabelled_points : int
         Points (over all frames) on tracks that no label fits.
     never_found : tuple of str
-        Markers with no data at all.
+        Markers without a single sample in the result: never seen, or every sample left out
+        (partly hidden, implausible, or a likely ghost), so a labelled track whose samples
+        were all dropped counts as never found.
     partial_points : int
         Labelled samples left out because the point looked like a partly hidden marker
         (diameter below ``LabelOptions.min_diameter_ratio`` × the marker's).
@@ -131,7 +133,8 @@ def label_tracks(
     out, ghosts = drop_ghosts(trial, state, out)
     final = out.without(refuted)
     track_label = np.array(state.track_label)
-    never = tuple(markerset.markers[m] for m in range(M) if not (track_label == m).any())
+    seen = np.isfinite(np.asarray(final.positions)).all(axis=-1).any(axis=0)
+    never = tuple(markerset.markers[m] for m in range(M) if not seen[m])
     return Labelling(
         track_label,
         np.array(final.positions),

@@ -206,3 +206,37 @@ def test_chunking_does_not_change_the_points(scene):
     np.testing.assert_allclose(a.trajectory.positions, b.trajectory.positions, rtol=0, atol=1e-9)
     assert a.summary.blobs_per_camera == b.summary.blobs_per_camera
     assert sum(a.summary.blobs_per_camera.values()) >= 0.9 * 12 * 7 * 4
+
+
+@pytest.mark.parametrize("marker", ["PIP2", "TIP2"])
+def test_one_frame_capture_with_a_marker_left_out_is_refused(marker):
+    """One frame, one finger marker seen by two cameras only: the likely-ghost rule leaves its
+    one sample out, so the marker has no data and the run stops unless missing markers are
+    allowed."""
+    rig, ms = four_camera_rig(), default_markerset()
+    X = hand_motion(ms, 1)
+    hidden = X.copy()
+    hidden[:, ms.index(marker)] = np.nan
+    full, part = disc_frames(rig, X, ms.diameters_mm), disc_frames(rig, hidden, ms.diameters_mm)
+    frames = {n: full[n] if n in ("cam0", "cam1") else part[n] for n in full}
+    with pytest.raises(JcorError, match=rf"markers never found in 1 frame: {marker} "):
+        reconstruct(Capture.from_arrays(frames), rig, ms, OPT)
+    res = reconstruct(
+        Capture.from_arrays(frames),
+        rig,
+        ms,
+        ReconOptions(progress=False, workers=1, allow_missing_markers=True),
+    )
+    assert res.summary.never_found == (marker,)
+    assert not res.measured.valid[:, ms.index(marker)].any()
+    others = [i for i in range(len(ms)) if ms.markers[i] != marker]
+    assert res.measured.valid[:, others].all()
+
+
+def test_one_frame_capture_with_a_marker_absent_is_refused():
+    rig, ms = four_camera_rig(), default_markerset()
+    X = hand_motion(ms, 1)
+    X[:, ms.index("DIP2")] = np.nan
+    frames = disc_frames(rig, X, ms.diameters_mm)
+    with pytest.raises(JcorError, match=r"markers never found in 1 frame: DIP2 "):
+        reconstruct(Capture.from_arrays(frames), rig, ms, OPT)
