@@ -33,6 +33,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     add_option(
         parser,
+        "--hand-check",
+        EstimateOptions,
+        "hand_check",
+        help="when the data look like the other hand (or RWRA and RWRB swapped): error stops, "
+        "warn fits anyway",
+    )
+    add_option(
+        parser,
         "--model",
         SolverOptions,
         "model",
@@ -100,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
 
     options = EstimateOptions(
         hand=args.hand,
+        hand_check=args.hand_check,
         solver=SolverOptions(
             model=args.model,
             mcp_reference=args.mcp_reference,

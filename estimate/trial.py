@@ -8,8 +8,10 @@ the marker and the frame; a fit that did not converge is a result that says so.
 
 from __future__ import annotations
 
+import itertools
 import logging
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -18,6 +20,8 @@ from estimate.link_models import LinkModel, McpReference
 from estimate.optimize import SolverOptions, fit_link_model
 from estimate.wrist_frame import Hand, HandCheck, WristFrame, check_hand, wrist_frame
 from jcor.errors import JcorError
+from jcor.options import NON_NEGATIVE, POSITIVE, at_least, check_ranges
+from jcor.shapes import check_shape
 from recon.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -30,6 +34,13 @@ WRIST_WIDTH_RANGE_MM = (20.0, 200.0)
 
 class TrialInputError(JcorError, ValueError):
     """A trial that cannot be used as given; the message says why and what to do."""
+
+
+class HandCheckMode(StrEnum):
+    """What a disagreement between ``--hand`` and the data does."""
+
+    ERROR = "error"
+    WARN = "warn"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,26 +68,43 @@ class EstimateOptions:
         least-squares fit. The frames left out are reported in ``TrialResult.rejected``.
     outlier_k, outlier_floor_mm : float
     max_rejection_rounds : int
+    hand_check : HandCheckMode
+        ``error`` (default): stop when the fingertip flexes dorsal in {w}, i.e. the data look
+        like the other hand, or RWRA and RWRB are swapped (see
+        :func:`estimate.wrist_frame.check_hand`); ``warn``: log it and fit anyway.
+    check_marker_order : bool
+        Stop when the finger markers do not run MCP → PIP → DIP → TIP from the hand (a label
+        swapped for the whole trial); see :func:`finger_order`.
+    order_frames_fraction : float
+        The share of frames, the straightest ones, in which the order is judged: in a
+        straight finger the markers' order along it is unambiguous, in a fist it is not.
     """
 
     hand: Hand = Hand.RIGHT
     solver: SolverOptions = field(default_factory=SolverOptions)
     finger_markers: tuple[str, str, str, str] = FINGER_MARKERS
     hand_markers: tuple[str, str, str] = HAND_MARKERS
-    min_frames: int = 10
-    min_flexion_range_deg: float = 15.0
-    max_se_mm: float = 2.0
+    min_frames: int = field(default=10, metadata={"range": at_least(2)})
+    min_flexion_range_deg: float = field(default=15.0, metadata={"range": NON_NEGATIVE})
+    max_se_mm: float = field(default=2.0, metadata={"range": POSITIVE})
     reject_outliers: bool = True
-    outlier_k: float = 5.0
-    outlier_floor_mm: float = 1.0
-    max_rejection_rounds: int = 3
+    outlier_k: float = field(default=5.0, metadata={"range": POSITIVE})
+    outlier_floor_mm: float = field(default=1.0, metadata={"range": NON_NEGATIVE})
+    max_rejection_rounds: int = field(default=3, metadata={"range": at_least(0)})
+    hand_check: HandCheckMode = HandCheckMode.ERROR
+    check_marker_order: bool = True
+    order_frames_fraction: float = 0.25
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hand", Hand(self.hand))
+        object.__setattr__(self, "hand_check", HandCheckMode(self.hand_check))
+        if not 0.0 < self.order_frames_fraction <= 1.0:
+            raise ValueError(
+                f"order_frames_fraction: must be in (0, 1], got {self.order_frames_fraction}"
+            )
         if len(self.finger_markers) != 4 or len(self.hand_markers) != 3:
             raise ValueError("finger_markers needs 4 names and hand_markers 3")
-        if self.min_frames < 2:
-            raise ValueError(f"min_frames: must be ≥ 2, got {self.min_frames}")
+        check_ranges(self)
 
 
 @dataclass(frozen=True)
@@ -106,14 +134,85 @@ def _trial_label(traj: Trajectory, name: str | None) -> str:
     return str(traj.source) if traj.source is not None else "trial"
 
 
+# Every order of the four finger markers (indices into MCP, PIP, DIP, TIP).
+_ORDERS = np.array(list(itertools.permutations(range(4))))
+
+
+def finger_order(chain_wrist, *, frames_fraction: float = 0.25) -> tuple[tuple[int, ...], float]:
+    """The order in which four finger markers run from the hand to the tip, from the data.
+
+    In each frame the order is the shortest path through the four points, started at its end
+    nearer the origin of {w} (the wrist). The frames judged are the straightest
+    ``frames_fraction`` of them (the path's end-to-end distance over its length): in an extended
+    finger the markers lie nearly on a line, so the shortest path is the finger, whatever the
+    labels; in a fist the tip can come back near the knuckle and the order is not clear.
+
+    Parameters
+    ----------
+    chain_wrist : (T, 4, 3) float
+        The markers labelled MCP, PIP, DIP, TIP (in this order) in {w}, mm; frames with NaN
+        are skipped.
+    frames_fraction : float
+
+    Returns
+    -------
+    order : (4,) int
+        The most common order over the frames judged: ``order[k]`` is the index (into the
+        labelled MCP, PIP, DIP, TIP) of the k-th marker from the hand; ``(0, 1, 2, 3)`` when
+        the labels are in order.
+    share : float
+        The share of the judged frames that show that order.
+    """
+    P = check_shape("chain_wrist", chain_wrist, (None, 4, 3))
+    P = P[np.isfinite(P).all(axis=(1, 2))]
+    if len(P) == 0:
+        return (0, 1, 2, 3), 0.0
+    Q = P[:, _ORDERS]  # (T, 24, 4, 3)
+    length = np.linalg.norm(np.diff(Q, axis=2), axis=-1).sum(axis=-1)  # (T, 24)
+    best = np.argmin(length, axis=1)
+    path = Q[np.arange(len(P)), best]  # (T, 4, 3)
+    chord = np.linalg.norm(path[:, -1] - path[:, 0], axis=-1)
+    straight = chord / np.maximum(length[np.arange(len(P)), best], 1e-12)
+    orders = _ORDERS[best]
+    reverse = np.linalg.norm(path[:, 0], axis=-1) > np.linalg.norm(path[:, -1], axis=-1)
+    orders[reverse] = orders[reverse, ::-1]
+    n = max(1, int(np.ceil(frames_fraction * len(P))))
+    judged = orders[np.argsort(-straight, kind="stable")[:n]]
+    found, counts = np.unique(judged, axis=0, return_counts=True)
+    k = int(np.argmax(counts))
+    return tuple(int(i) for i in found[k]), float(counts[k] / n)
+
+
+def _order_message(label: str, names: tuple[str, ...], order: tuple[int, ...], share: float):
+    """The error for finger markers out of order; ``names`` are MCP, PIP, DIP, TIP."""
+    wrong = [k for k in range(4) if order[k] != k]
+    seen = " → ".join(names[i] for i in order)
+    if len(wrong) == 2:
+        a, b = (names[k] for k in sorted(wrong, reverse=True))
+        what = (
+            f"{a} and {b} look swapped for the whole trial: in {share:.0%} of the straightest "
+            f"frames the markers run {seen} from the hand. Relabel {a} and {b} in the file "
+            f"(swap their names) and run again"
+        )
+    else:
+        what = (
+            f"the finger markers are out of order for the whole trial: in {share:.0%} of the "
+            f"straightest frames they run {seen} from the hand, not "
+            f"{' → '.join(names)}. Fix their labels in the file and run again"
+        )
+    return f"{label}: {what}"
+
+
 def prepare_finger(traj: Trajectory, options: EstimateOptions, name: str | None = None):
     """Check a trial and put its finger markers into {w}.
 
     Raises
     ------
     TrialInputError
-        For a missing marker, a marker with no samples, implausible units (e.g. metres), or
-        fewer than ``options.min_frames`` usable frames. (Non-finite values never reach here:
+        For a missing marker, a marker with no samples, implausible units (e.g. metres),
+        fewer than ``options.min_frames`` usable frames, finger markers out of order (a swap
+        of labels), or data that look like the other hand (unless ``options.hand_check`` is
+        ``warn``). (Non-finite values never reach here:
         :class:`recon.trajectory.Trajectory` refuses them, naming the frame and marker.)
     """
     label = _trial_label(traj, name)
@@ -156,8 +255,18 @@ def prepare_finger(traj: Trajectory, options: EstimateOptions, name: str | None 
             f"(at least {options.min_frames} needed); fill the gaps (--max-gap) or use a "
             "longer trial"
         )
+    if options.check_marker_order:
+        chain = markers_wrist[used][:, ::-1]  # MCP, PIP, DIP, TIP
+        order, share = finger_order(chain, frames_fraction=options.order_frames_fraction)
+        if order != (0, 1, 2, 3):
+            names_up = tuple(reversed(options.finger_markers))
+            raise TrialInputError(_order_message(label, names_up, order, share))
     hand_check = check_hand(markers_wrist[:, 0], options.hand)
     if hand_check.agrees is False:
+        if options.hand_check is HandCheckMode.ERROR:
+            raise TrialInputError(
+                f"{label}: {hand_check.message} (or pass --hand-check warn to fit anyway)"
+            )
         log.warning("%s: %s", label, hand_check.message)
     return FingerInWrist(frame, markers_wrist, used, hand_check)
 

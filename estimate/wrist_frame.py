@@ -151,7 +151,8 @@ def check_hand(tip_wrist, frame_hand: Hand | str, *, min_motion_mm: float = 5.0)
     else:
         msg = (
             f"the data look like a {looks} hand, but --hand {frame_hand} was given: the "
-            f"fingertip moves dorsal (+{dx:.1f} mm) when it flexes. Check --hand, or whether "
-            f"RWRA and RWRB are swapped"
+            f"fingertip moves dorsal (+{dx:.1f} mm) when it flexes. Pass --hand {looks} if "
+            f"this is a {looks} hand; if it is a {frame_hand} hand, RWRA and RWRB are "
+            "swapped: swap their labels in the file"
         )
     return HandCheck(looks, agrees, dx, msg)

@@ -156,12 +156,79 @@ def test_duplicate_marker_names_are_rejected():
         Trajectory(markers=("TIP2", "TIP2"), positions=np.zeros((3, 2, 3)), rate_hz=120)
 
 
-def test_wrong_hand_flag_is_warned(rng, caplog):
+def _swap_labels(traj, a, b):
+    names = list(traj.markers)
+    i, j = names.index(a), names.index(b)
+    names[i], names[j] = names[j], names[i]
+    return traj.replace(markers=tuple(names))
+
+
+def test_wrong_hand_flag_is_an_error_naming_the_fix(rng):
+    traj, *_ = synthetic_trial(side="left", rng=rng)
+    with pytest.raises(
+        TrialInputError,
+        match=r"look like a left hand, but --hand right was given.*Pass --hand left.*"
+        r"RWRA and RWRB are swapped.*--hand-check warn",
+    ):
+        estimate_trial(traj, EstimateOptions(hand="right"))
+
+
+def test_swapped_wrist_markers_are_an_error_naming_the_fix(rng):
+    traj, *_ = synthetic_trial(rng=rng)
+    with pytest.raises(
+        TrialInputError, match=r"right hand, RWRA and RWRB are swapped: swap their labels"
+    ):
+        estimate_trial(_swap_labels(traj, "RWRA", "RWRB"))
+
+
+def test_hand_check_warn_fits_anyway(rng, caplog):
     traj, *_ = synthetic_trial(side="left", rng=rng)
     with caplog.at_level(logging.WARNING, logger="estimate"):
-        result = estimate_trial(traj, EstimateOptions(hand="right"))
+        result = estimate_trial(traj, EstimateOptions(hand="right", hand_check="warn"))
     assert result.hand_check.agrees is False
     assert "look like a left hand, but --hand right" in caplog.text
+
+
+@pytest.mark.parametrize(
+    ("a", "b"), [("TIP2", "DIP2"), ("PIP2", "MCP2"), ("DIP2", "PIP2"), ("TIP2", "MCP2")]
+)
+def test_finger_labels_swapped_for_the_whole_trial_are_named(a, b, rng):
+    traj, *_ = synthetic_trial(rng=rng, noise_mm=0.3)
+    with pytest.raises(
+        TrialInputError, match=rf"{a} and {b} look swapped for the whole trial: .*Relabel {a}"
+    ):
+        estimate_trial(_swap_labels(traj, a, b))
+
+
+def test_finger_markers_in_a_wrong_cycle_are_refused(rng):
+    traj, *_ = synthetic_trial(rng=rng)
+    names = list(traj.markers)  # TIP2, DIP2, PIP2, MCP2, ...
+    names[:3] = names[1], names[2], names[0]
+    with pytest.raises(TrialInputError, match=r"finger markers are out of order"):
+        estimate_trial(traj.replace(markers=tuple(names)))
+
+
+def test_finger_order_of_a_correct_trial_and_of_a_fist(rng):
+    from estimate.trial import finger_order
+
+    traj, model, angles, _ = synthetic_trial(rng=rng, noise_mm=0.3)
+    result = estimate_trial(traj)
+    chain = result.markers_wrist[:, ::-1]
+    assert finger_order(chain) == ((0, 1, 2, 3), 1.0)
+    # Judged over every frame, the curled ones included, the labelled order still wins.
+    order, share = finger_order(chain, frames_fraction=1.0)
+    assert order == (0, 1, 2, 3) and 0.5 < share <= 1.0
+    # The straightest quarter decides: the same trial reversed in time gives the same order.
+    assert finger_order(chain[::-1])[0] == (0, 1, 2, 3)
+    # The correct trial's numbers are those of the fit without the checks.
+    plain = estimate_trial(traj, EstimateOptions(check_marker_order=False, hand_check="warn"))
+    np.testing.assert_array_equal(_fit(result), _fit(plain))
+    np.testing.assert_allclose(_fit(result), _truth(model), atol=0.2)
+
+
+def test_order_frames_fraction_is_checked():
+    with pytest.raises(ValueError, match="order_frames_fraction"):
+        EstimateOptions(order_frames_fraction=0.0)
 
 
 def test_frames_with_broken_link_lengths_are_left_out_and_reported(rng):
