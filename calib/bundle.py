@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import numpy as np
@@ -23,6 +23,7 @@ import numpy as np
 from calib.camera import Camera, DistortionModel
 from calib.transform import RigidTransform
 from jcor.errors import JcorError
+from jcor.options import POSITIVE, at_least, check_ranges
 from jcor.shapes import check_shape
 
 log = logging.getLogger(__name__)
@@ -59,15 +60,12 @@ class BundleOptions:
     refine_principal_point: bool = True
     refine_distortion: bool = True
     loss: Loss = Loss.HUBER
-    loss_scale_px: float = 1.5
-    max_iterations: int = 100
+    loss_scale_px: float = field(default=1.5, metadata={"range": POSITIVE})
+    max_iterations: int = field(default=100, metadata={"range": at_least(1)})
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "loss", Loss(self.loss))
-        if not self.loss_scale_px > 0:
-            raise ValueError(f"loss_scale_px: must be > 0, got {self.loss_scale_px}")
-        if int(self.max_iterations) < 1:
-            raise ValueError(f"max_iterations: must be ≥ 1, got {self.max_iterations}")
+        check_ranges(self)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -30,6 +30,7 @@ from calib.triangulate import triangulate_pixels
 from calib.wand import Wand
 from calib.world import choose_origin_frame, world_from_ref
 from jcor.errors import JcorError
+from jcor.options import POSITIVE, at_least, check_ranges
 from jcor.shapes import check_shape
 
 log = logging.getLogger(__name__)
@@ -67,14 +68,13 @@ class CalibrationOptions:
     fix_k3: bool = False
     bundle: BundleOptions = field(default_factory=BundleOptions)
     origin: WorldFrame = WorldFrame.FIRST_CAMERA
-    origin_frame: int | None = None
+    origin_frame: int | None = field(default=None, metadata={"range": at_least(0)})
     up: UpAxis = UpAxis.Z
     reject_outliers: bool = True
-    outlier_px: float | None = None
+    outlier_px: float | None = field(default=None, metadata={"range": POSITIVE})
 
     def __post_init__(self) -> None:
-        if self.outlier_px is not None and not self.outlier_px > 0:
-            raise ValueError(f"outlier_px: must be > 0 or None, got {self.outlier_px}")
+        check_ranges(self)
         object.__setattr__(self, "model", DistortionModel(self.model))
         object.__setattr__(self, "origin", WorldFrame(self.origin))
         object.__setattr__(self, "up", UpAxis(self.up))

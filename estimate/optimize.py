@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from estimate.link_models import LinkEvaluation, LinkFunction, LinkModel, McpReference
+from jcor.options import POSITIVE, at_least, check_ranges
 from jcor.shapes import check_shape
 
 # Zhang, Lee & Braido (2003), the paper's Table 2: mean |d| over 24 subjects (start point).
@@ -36,14 +37,15 @@ class Bounds:
         Upper bound of every |L_i|; default 120 mm, above an adult index finger's length.
     """
 
-    thickness_mm: tuple[float, float, float] = (12.0, 16.0, 22.0)
-    finger_length_mm: float = 120.0
+    thickness_mm: tuple[float, float, float] = field(
+        default=(12.0, 16.0, 22.0), metadata={"range": POSITIVE}
+    )
+    finger_length_mm: float = field(default=120.0, metadata={"range": POSITIVE})
 
     def __post_init__(self) -> None:
         t = check_shape("thickness_mm", self.thickness_mm, (3,))
-        if not np.all(t > 0) or not self.finger_length_mm > 0:
-            raise ValueError("bounds: thickness_mm and finger_length_mm must be > 0")
         object.__setattr__(self, "thickness_mm", tuple(float(v) for v in t))
+        check_ranges(self)
 
     @property
     def lower(self) -> np.ndarray:
@@ -62,13 +64,14 @@ class SolverOptions:
     mcp_reference: McpReference = McpReference.AXIS
     bounds: Bounds = field(default_factory=Bounds)
     start_d_mm: tuple[float, float, float] = ZHANG_D_MM
-    xtol_abs_mm: float = 1e-7
-    ftol_rel: float = 1e-14
-    max_evaluations: int = 1000
+    xtol_abs_mm: float = field(default=1e-7, metadata={"range": POSITIVE})
+    ftol_rel: float = field(default=1e-14, metadata={"range": POSITIVE})
+    max_evaluations: int = field(default=1000, metadata={"range": at_least(1)})
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "model", LinkModel(self.model))
         object.__setattr__(self, "mcp_reference", McpReference(self.mcp_reference))
+        check_ranges(self)
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,8 @@ from enum import StrEnum
 
 import numpy as np
 
+from jcor.options import NON_NEGATIVE, POSITIVE, check_ranges
+
 log = logging.getLogger(__name__)
 
 __all__ = ["Blobs", "CentroidFit", "DetectOptions", "auto_threshold", "detect_blobs"]
@@ -51,7 +53,7 @@ class DetectOptions:
     Attributes
     ----------
     threshold : float or None
-        Absolute grey level that separates markers from background, in the image's units.
+        Absolute grey level (≥ 0) that separates markers from background, in the image's units.
         ``None`` (default) chooses it per image, see :func:`auto_threshold`.
     min_contrast : float
         For the automatic threshold: the level is at least ``bg + min_contrast * (max − bg)``.
@@ -73,10 +75,10 @@ class DetectOptions:
         Try to split blobs that look like two touching markers (distance-transform peaks).
     """
 
-    threshold: float | None = None
+    threshold: float | None = field(default=None, metadata={"range": NON_NEGATIVE})
     min_contrast: float = 0.1
-    min_area_px: float = 3.0
-    max_area_px: float = 5000.0
+    min_area_px: float = field(default=3.0, metadata={"range": POSITIVE})
+    max_area_px: float = field(default=5000.0, metadata={"range": POSITIVE})
     min_circularity: float = 0.7
     reject_below: float = 0.15
     coarse_factor: int = 4
@@ -85,8 +87,7 @@ class DetectOptions:
     split_merged: bool = True
 
     def __post_init__(self) -> None:
-        if self.threshold is not None and not np.isfinite(self.threshold):
-            raise ValueError(f"threshold: must be finite or None, got {self.threshold}")
+        check_ranges(self)
         if not 0.0 <= self.min_contrast < 1.0:
             raise ValueError(f"min_contrast: must be in [0, 1), got {self.min_contrast}")
         if not 0 < self.min_area_px <= self.max_area_px:

@@ -10,6 +10,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from jcor.options import POSITIVE, at_least, check_ranges
 from recon.detect import DetectOptions
 from recon.label import LabelOptions
 from recon.match import MatchOptions
@@ -43,7 +44,7 @@ class ReconOptions:
     strict : bool
         Cameras with different frame counts are an error (otherwise the common range is used).
     workers : int
-        Parallel detection workers; ≤ 1 runs everything in this thread.
+        Parallel detection workers (≥ 1); 1 runs everything in this thread.
     parallel : Parallelism
         Threads (default: image decoding and OpenCV release the GIL; safe from any script) or
         processes (a ``forkserver`` pool, for file captures; the calling script needs an
@@ -64,23 +65,18 @@ class ReconOptions:
     match: MatchOptions = field(default_factory=MatchOptions)
     track: TrackOptions | None = None
     label: LabelOptions = field(default_factory=LabelOptions)
-    max_gap_frames: int = 10
+    max_gap_frames: int = field(default=10, metadata={"range": at_least(0)})
     rigid_fill: bool = True
-    rate_hz: float | None = None
+    rate_hz: float | None = field(default=None, metadata={"range": POSITIVE})
     strict: bool = False
-    workers: int = 2
+    workers: int = field(default=2, metadata={"range": at_least(1)})
     parallel: Parallelism = Parallelism.THREADS
-    chunk_frames: int = 64
+    chunk_frames: int = field(default=64, metadata={"range": at_least(1)})
     progress: bool = True
     allow_missing_markers: bool = False
     initial_labels: Mapping[str, Sequence[float]] | None = None
-    initial_frame: int = 0
+    initial_frame: int = field(default=0, metadata={"range": at_least(0)})
 
     def __post_init__(self) -> None:
-        if self.max_gap_frames < 0:
-            raise ValueError(f"max_gap_frames: must be ≥ 0, got {self.max_gap_frames}")
-        if self.rate_hz is not None and not self.rate_hz > 0:
-            raise ValueError(f"rate_hz: must be > 0, got {self.rate_hz}")
+        check_ranges(self)
         object.__setattr__(self, "parallel", Parallelism(self.parallel))
-        if self.chunk_frames < 1:
-            raise ValueError(f"chunk_frames: must be ≥ 1, got {self.chunk_frames}")

@@ -30,6 +30,7 @@ import numpy as np
 from calib.rig import Rig
 from estimate.link_models import LinkModel
 from jcor.errors import JcorError
+from jcor.options import at_least, check_ranges
 from recon.detect import CentroidFit
 from synth_render.scene import CaptureSpec, Scene
 from synth_render.truth_compare import (
@@ -93,7 +94,7 @@ class ValidationOptions:
     targets : Targets
     """
 
-    n_trials: int = 5
+    n_trials: int = field(default=5, metadata={"range": at_least(1)})
     calibration: CalibrationTarget = CalibrationTarget.WAND
     fix_k3: bool = True
     refine_intrinsics: bool = False
@@ -102,8 +103,7 @@ class ValidationOptions:
     targets: Targets = field(default_factory=Targets)
 
     def __post_init__(self) -> None:
-        if self.n_trials < 1:
-            raise ValueError(f"n_trials: must be ≥ 1, got {self.n_trials}")
+        check_ranges(self)
         object.__setattr__(self, "calibration", CalibrationTarget(self.calibration))
         object.__setattr__(self, "centroid_fit", CentroidFit(self.centroid_fit))
 
