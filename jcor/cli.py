@@ -74,16 +74,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "_missing", None):
         print(f"jcor: {args._missing}", file=sys.stderr)
         return 2
+    from jcor import outputs
     from jcor.errors import JcorError
 
     try:
         return int(module.run(args) or 0)
-    except (JcorError, FileNotFoundError) as exc:
-        print(f"jcor {args.command}: error: {exc}", file=sys.stderr)
+    except JcorError as exc:
+        _say(args.command, f"error: {exc}", outputs.aborted_note())
+        return 1
+    except OSError as exc:
+        _say(args.command, f"error: {os_error_text(exc)}", outputs.aborted_note())
         return 1
     except KeyboardInterrupt:
-        print(f"jcor {args.command}: interrupted", file=sys.stderr)
+        # the output set has removed its temporaries by now; say what was left unchanged
+        _say(args.command, "interrupted", outputs.aborted_note())
         return 130
+
+
+def _say(command: str, message: str, note: str) -> None:
+    print(f"jcor {command}: {message}" + (f"; {note}" if note else ""), file=sys.stderr)
+
+
+def os_error_text(exc: OSError) -> str:
+    """``<path>: <strerror>; <what to do>`` for an OSError that escaped a command."""
+    from jcor.outputs import hint
+
+    where = exc.filename if exc.filename is not None else ""
+    if exc.filename2 is not None:
+        where = f"{where} -> {exc.filename2}"
+    what = exc.strerror or str(exc) or type(exc).__name__
+    return f"{where}: {what}; {hint(exc)}" if where else f"{what}; {hint(exc)}"
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
 """Files in and out, the same way everywhere.
 
-- Atomic output: every file jcor writes goes to a temporary name and is renamed into place, so
-  a run that fails half-way never leaves a truncated output behind, and an existing file is
-  replaced only by a complete one (:func:`atomic_path`, :func:`write_text_atomic`,
-  :func:`write_bytes_atomic`).
+- Atomic output: every file jcor writes goes to a temporary name, is verified and fsynced, and
+  is renamed into place (together with the run's other outputs when a
+  :class:`jcor.outputs.OutputSet` is open), so a run that fails half-way never leaves a
+  truncated output behind, and an existing file is replaced only by a complete one
+  (:func:`atomic_path`, :func:`write_text_atomic`, :func:`write_bytes_atomic`).
 - :func:`write_json`: the one JSON writer. Strict JSON: NaN and infinities become ``null``,
   NumPy scalars and arrays become numbers and lists, enums their values, paths strings.
 - :func:`read_toml`: the one TOML reader, whose errors name the file and what it was meant
@@ -17,7 +18,6 @@ import enum
 import json
 import math
 import os
-import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -27,27 +27,53 @@ from jcor.errors import InputFileError, MissingInputError
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+    """Yield a temporary path beside ``path``; put it onto ``path`` once written and checked.
 
     For writers that insist on a file name of their own (ezc3d, matplotlib, OpenCV). The
-    temporary file keeps ``path``'s suffix (or ``suffix``) so that such writers pick the
-    right format. On an exception the temporary file is removed and ``path`` is untouched.
+    temporary (``.NAME.jcor-tmp-PID-N``) keeps ``path``'s suffix (or ``suffix``) so that such
+    writers pick the right format. When the writer returns, the file is verified and fsynced
+    (:func:`jcor.outputs.verify`: not empty, a complete C3D header). Inside an open
+    :class:`jcor.outputs.OutputSet` it is then staged and renamed with the run's other outputs
+    at the end; otherwise it is renamed now. On an exception the temporary is removed and
+    ``path`` is untouched; an OSError becomes an :class:`jcor.outputs.OutputError` naming
+    ``path``.
     """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{target.name}.", suffix=suffix or target.suffix, dir=target.parent
-    )
-    os.close(fd)
-    tmp_path = Path(tmp)
+    yield from _atomic(Path(path), suffix, None)
+
+
+def _atomic(target: Path, suffix: str | None, data: bytes | None) -> Iterator[Path]:
+    from jcor import outputs
+
+    run = outputs.current()
+    staged = run is not None and run.stages(target)
+    tmp = None
     try:
-        yield tmp_path
-        # mkstemp makes the file private (0600); give it the permissions a plain open() would.
-        os.chmod(tmp_path, 0o666 & ~_umask())
-        os.replace(tmp_path, target)
+        if staged:
+            run.make_parent(target)
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+        outputs.remove_stale(target)
+        tmp = outputs.create_temp(target, suffix)
+        if data is None:
+            yield tmp
+        else:
+            outputs.write_all(tmp, data)
+        outputs.verify(tmp, target, None if data is None else len(data))
+        if staged:
+            run.stage(tmp, target)
+        else:
+            # the temporary is private (0600); give it the permissions a plain open() would.
+            os.chmod(tmp, 0o666 & ~_umask())
+            os.replace(tmp, target)
+        tmp = None
+    except outputs.OutputError:
+        raise
+    except OSError as exc:
+        raise outputs.write_error(target, exc) from exc
     finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
 
 
 def _umask() -> int:
@@ -58,15 +84,13 @@ def _umask() -> int:
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically and return the path."""
-    with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return Path(path)
+    return write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically and return the path."""
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
+    """Write ``data`` to ``path`` atomically (every byte checked, fsynced); return the path."""
+    for _ in _atomic(Path(path), None, bytes(data)):
+        pass
     return Path(path)
 
 
