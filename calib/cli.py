@@ -25,7 +25,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from calib.bundle import BundleOptions
     from calib.calibrate import CalibrationOptions
     from calib.rig import UpAxis, WorldFrame
-    from jcor.options import add_option
+    from jcor.options import add_option, at_least, checked
 
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = EXAMPLES
@@ -52,8 +52,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         choices=[WorldFrame.FIRST_CAMERA, WorldFrame.BOARD, WorldFrame.WAND],
         help="world frame: first camera, a board on the floor, or a static non-collinear wand",
     )
-    parser.add_argument(
+    add_option(
+        parser,
         "--origin-frame",
+        CalibrationOptions,
+        "origin_frame",
         type=int,
         metavar="N",
         help="frame (index) whose target pose defines the world (default: the most-seen one)",
@@ -98,7 +101,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="PX",
         help="robust loss scale, px",
     )
-    parser.add_argument("--every", type=int, default=1, metavar="N", help="use every N-th frame")
+    parser.add_argument(
+        "--every",
+        type=checked(int, at_least(1)),
+        default=1,
+        metavar="N",
+        help="use every N-th frame (default: 1)",
+    )
     parser.add_argument(
         "--no-progress", action="store_true", help="no progress bar (e.g. in scripts)"
     )
@@ -122,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     names = list(intrinsics.names) if intrinsics is not None else camera_names(args.capture)
     capture = open_capture(args.capture, names)
     log.info("capture %s: cameras %s, %d frames", args.capture, ", ".join(names), capture.n_frames)
-    every = max(1, int(args.every))
+    every = args.every
     origin_frame = args.origin_frame
     if origin_frame is not None:
         if origin_frame % every:

@@ -6,13 +6,18 @@ import argparse
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from jcor.options import add_option
+    from synth_render.scene import Scene
+
     parser.add_argument(
         "scene",
         help="scene TOML (see docs/synth_render.md); 'default' or the name of a shipped scene "
         "(synth_render/scenes/NAME.toml) also works",
     )
     parser.add_argument("-o", "--output", required=True, help="output folder (created)")
-    parser.add_argument("--seed", type=int, default=None, help="override the scene's seed")
+    add_option(
+        parser, "--seed", Scene, "seed", default=None, type=int, help="override the scene's seed"
+    )
     parser.add_argument(
         "--preview",
         action="store_true",

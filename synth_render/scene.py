@@ -39,6 +39,7 @@ import numpy as np
 
 from jcor.errors import InputFileError
 from jcor.fileio import read_toml
+from jcor.options import at_least
 from synth_render.finger import TABLE1_D_MM, TABLE1_L_MM, FingerGeometry
 from synth_render.hand import HandBody, HandModel, scaled_hand
 from synth_render.motion import FlexionMotion, RigidMotion
@@ -124,7 +125,7 @@ class CaptureSpec:
 class Scene:
     """A whole synthetic capture. ``seed`` drives every random choice."""
 
-    seed: int = 0
+    seed: int = field(default=0, metadata={"range": at_least(0)})
     hand: HandSpec = field(default_factory=HandSpec)
     motion: FlexionMotion = field(default_factory=FlexionMotion)
     rigid: RigidMotion = field(default_factory=RigidMotion)

@@ -8,7 +8,19 @@ from enum import StrEnum
 
 import pytest
 
-from jcor.options import add_option, enum_choice, option_default
+from jcor.options import (
+    FINITE,
+    NON_NEGATIVE,
+    POSITIVE,
+    add_option,
+    at_least,
+    between,
+    check_ranges,
+    checked,
+    enum_choice,
+    field_range,
+    option_default,
+)
 
 
 class Colour(StrEnum):
@@ -92,3 +104,84 @@ def test_misuse_is_refused():
         add_option(p, "--nope", Opts, "nope", help="x")
     with pytest.raises(TypeError, match="is not a dataclass"):
         option_default(int, "x")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ranged:
+    gap_frames: int = field(default=10, metadata={"range": at_least(0)})
+    rate_hz: float | None = field(default=None, metadata={"range": POSITIVE})
+    sizes: tuple[float, float] = field(default=(1.0, 2.0), metadata={"range": POSITIVE})
+    level: float = field(default=0.0, metadata={"range": NON_NEGATIVE})
+    offset: float = field(default=0.0, metadata={"range": FINITE})
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"gap_frames": -1}, "gap_frames: must be a whole number ≥ 0, got -1"),
+        ({"gap_frames": 1.5}, "gap_frames: must be a whole number ≥ 0, got 1.5"),
+        ({"rate_hz": 0.0}, "rate_hz: must be a number > 0, got 0.0"),
+        ({"rate_hz": float("nan")}, "rate_hz: must be a number > 0, got nan"),
+        ({"rate_hz": float("inf")}, "rate_hz: must be a number > 0, got inf"),
+        ({"sizes": (1.0, -2.0)}, "sizes: must be a number > 0, got -2.0"),
+        ({"level": -0.5}, "level: must be a number ≥ 0, got -0.5"),
+        ({"offset": float("-inf")}, "offset: must be a finite number, got -inf"),
+        ({"gap_frames": True}, "gap_frames: must be a whole number ≥ 0, got True"),
+    ],
+)
+def test_the_dataclass_refuses_values_out_of_range(kwargs, message):
+    with pytest.raises(ValueError, match=f"^{message}$"):
+        Ranged(**kwargs)
+
+
+def test_none_and_values_in_range_pass():
+    r = Ranged(gap_frames=0, rate_hz=None, sizes=(0.5, 3.0), level=0.0, offset=-4.0)
+    assert r.gap_frames == 0 and r.rate_hz is None
+
+
+def _ranged_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="t", exit_on_error=False)
+    add_option(p, "--gap", Ranged, "gap_frames", help="gap")
+    add_option(p, "--rate", Ranged, "rate_hz", type=float, help="rate")
+    add_option(p, "--sizes", Ranged, "sizes", nargs=2, help="sizes")
+    add_option(p, "--scale", Opts, "scale", check=POSITIVE, help="scale")
+    return p
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--gap", "-5"], r"argument --gap: must be a whole number ≥ 0, got -5"),
+        (["--gap", "2.5"], r"argument --gap: must be a whole number ≥ 0, got '2.5'"),
+        (["--rate", "0"], r"argument --rate: must be a number > 0, got 0.0"),
+        (["--rate", "nan"], r"argument --rate: must be a number > 0, got nan"),
+        (["--rate", "inf"], r"argument --rate: must be a number > 0, got inf"),
+        (["--sizes", "1", "0"], r"argument --sizes: must be a number > 0, got 0.0"),
+        (["--scale", "-1"], r"argument --scale: must be a number > 0, got -1.0"),
+    ],
+)
+def test_the_parser_refuses_the_same_values(argv, message):
+    with pytest.raises(argparse.ArgumentError, match=f"^{message}$"):
+        _ranged_parser().parse_args(argv)
+
+
+def test_the_parser_and_the_dataclass_share_the_range():
+    a = _ranged_parser().parse_args(["--gap", "0", "--rate", "240", "--sizes", "1", "2"])
+    assert Ranged(gap_frames=a.gap_frames, rate_hz=a.rate_hz, sizes=tuple(a.sizes)).rate_hz == 240
+    assert field_range(Ranged, "rate_hz") is POSITIVE and field_range(Opts, "scale") is None
+
+
+def test_checked_converts_plain_arguments():
+    convert = checked(int, at_least(1))
+    assert convert("3") == 3
+    with pytest.raises(argparse.ArgumentTypeError, match=r"must be a whole number ≥ 1, got 0"):
+        convert("0")
+    assert between(0, 1).describe() == "a number ≥ 0 and ≤ 1"
+
+
+def test_a_range_on_a_field_without_a_numeric_type_is_a_programming_error():
+    with pytest.raises(TypeError, match="needs type=int or type=float"):
+        add_option(argparse.ArgumentParser(), "--rate", Ranged, "rate_hz", help="rate")

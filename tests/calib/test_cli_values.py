@@ -1,0 +1,38 @@
+"""jcor calibrate: option values out of range stop at parsing, naming the option."""
+
+from __future__ import annotations
+
+import pytest
+
+from jcor.cli import main
+
+BASE = ["calibrate", "capture", "--wand", "linear3", "-o", "rig.toml"]
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"),
+    [
+        ("--loss-scale", "-1"),
+        ("--loss-scale", "0"),
+        ("--loss-scale", "nan"),
+        ("--loss-scale", "inf"),
+        ("--every", "0"),
+        ("--every", "-3"),
+        ("--origin-frame", "-1"),
+        ("--origin-frame", "x"),
+    ],
+)
+def test_a_value_out_of_range_is_refused_naming_the_option(capsys, flag, value):
+    with pytest.raises(SystemExit) as exc:
+        main([*BASE, f"{flag}={value}"])
+    assert exc.value.code == 2
+    assert f"argument {flag}: must be" in capsys.readouterr().err
+
+
+def test_values_in_range_pass():
+    from jcor.cli import _build_parser
+
+    argv = [*BASE, "--loss-scale", "2.5", "--every", "2", "--origin-frame", "0"]
+    parser, _ = _build_parser(argv)
+    args = parser.parse_args(argv)
+    assert (args.loss_scale_px, args.every, args.origin_frame) == (2.5, 2, 0)
