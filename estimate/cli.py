@@ -103,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
     from estimate.table import trial_table
     from estimate.trial import EstimateOptions, estimate_trial
     from jcor.errors import JcorError
+    from jcor.outputs import OutputSet
     from recon.formats import read_trajectory
     from recon.gapfill import fill_gaps_spline
 
@@ -118,70 +119,79 @@ def run(args: argparse.Namespace) -> int:
         ),
         min_flexion_range_deg=args.min_flexion_range_deg,
     )
-    names = options.finger_markers + options.hand_markers
-    results, failed = [], []
-    for path in args.trials:
-        try:
-            traj = read_trajectory(path, markers=names, convert_units=args.convert_units)
-            if args.max_gap_frames > 0:
-                gaps = fill_gaps_spline(traj, max_gap_frames=args.max_gap_frames)
-                traj = gaps.trajectory
-                if gaps.filled:
-                    log.info(
-                        "%s: filled %d gaps (%d samples) with a cubic spline",
-                        path,
-                        len(gaps.filled),
-                        sum(g.length for g in gaps.filled),
-                    )
-                for gap in gaps.unfilled:
-                    log.warning(
-                        "%s: %s frames %d-%d left empty (gap of %d > --max-gap %d)",
-                        path,
-                        gap.marker,
-                        gap.start + traj.first_frame,
-                        gap.stop - 1 + traj.first_frame,
-                        gap.length,
-                        args.max_gap_frames,
-                    )
-            result = estimate_trial(traj, options, name=path.stem)
-        except (JcorError, ValueError, OSError) as exc:
-            message = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
-            print(f"jcor estimate: error: {message}", file=sys.stderr)
-            failed.append((path, str(exc)))
-            continue
-        results.append(result)
+    # every output is checked before the first trial is read and written together at the end
+    outputs = OutputSet("jcor estimate", inputs=args.trials)
+    if args.json:
+        outputs.file("--json", args.json)
+    if args.plot:
+        outputs.files_in("--plot", args.plot)
+        for path in args.trials:
+            outputs.file("--plot", args.plot / f"{path.stem}_wrist_frame.png")
+            outputs.file("--plot", args.plot / f"{path.stem}_link_lengths.png")
+    with outputs:
+        names = options.finger_markers + options.hand_markers
+        results, failed = [], []
+        for path in args.trials:
+            try:
+                traj = read_trajectory(path, markers=names, convert_units=args.convert_units)
+                if args.max_gap_frames > 0:
+                    gaps = fill_gaps_spline(traj, max_gap_frames=args.max_gap_frames)
+                    traj = gaps.trajectory
+                    if gaps.filled:
+                        log.info(
+                            "%s: filled %d gaps (%d samples) with a cubic spline",
+                            path,
+                            len(gaps.filled),
+                            sum(g.length for g in gaps.filled),
+                        )
+                    for gap in gaps.unfilled:
+                        log.warning(
+                            "%s: %s frames %d-%d left empty (gap of %d > --max-gap %d)",
+                            path,
+                            gap.marker,
+                            gap.start + traj.first_frame,
+                            gap.stop - 1 + traj.first_frame,
+                            gap.length,
+                            args.max_gap_frames,
+                        )
+                result = estimate_trial(traj, options, name=path.stem)
+            except (JcorError, ValueError, OSError) as exc:
+                message = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
+                print(f"jcor estimate: error: {message}", file=sys.stderr)
+                failed.append((path, str(exc)))
+                continue
+            results.append(result)
 
-    if results:
-        print(
-            f"model: {options.solver.model}, hand: {options.hand}, "
-            f"MCP reference: {options.solver.mcp_reference}"
-        )
-        print(trial_table(results).format())
-        for r in results:
-            flex = ", ".join(f"{v:.0f}°" for v in r.flexion_range_deg)
-            conv = "converged" if r.converged else f"NOT converged ({r.message})"
+        if results:
             print(
-                f"{r.name}: flexion range DIP/PIP/MCP {flex}; {conv} in {r.iterations} "
-                f"evaluations; frames used {int(r.used.sum())}/{r.used.size}"
+                f"model: {options.solver.model}, hand: {options.hand}, "
+                f"MCP reference: {options.solver.mcp_reference}"
             )
-    written = []
-    if args.json and results:
-        from estimate.report import write_results_json
+            print(trial_table(results).format())
+            for r in results:
+                flex = ", ".join(f"{v:.0f}°" for v in r.flexion_range_deg)
+                conv = "converged" if r.converged else f"NOT converged ({r.message})"
+                print(
+                    f"{r.name}: flexion range DIP/PIP/MCP {flex}; {conv} in {r.iterations} "
+                    f"evaluations; frames used {int(r.used.sum())}/{r.used.size}"
+                )
+        if args.json and results:
+            from estimate.report import write_results_json
 
-        written.append(write_results_json(args.json, results))
-    if args.plot and results:
-        from estimate.plots import plot_link_lengths, plot_wrist_frame_trial
+            write_results_json(args.json, results)
+        if args.plot and results:
+            from estimate.plots import plot_link_lengths, plot_wrist_frame_trial
 
-        args.plot.mkdir(parents=True, exist_ok=True)
-        for r in results:
-            written.append(plot_wrist_frame_trial(r, args.plot / f"{r.name}_wrist_frame.png"))
-            written.append(plot_link_lengths(r, args.plot / f"{r.name}_link_lengths.png"))
-    for path in written:
+            for r in results:
+                plot_wrist_frame_trial(r, args.plot / f"{r.name}_wrist_frame.png")
+                plot_link_lengths(r, args.plot / f"{r.name}_link_lengths.png")
+    for path in outputs.written:
         print(f"wrote {path}")
     if failed:
+        nothing = "; no file was written" if (args.json or args.plot) and not results else ""
         print(
             f"{len(failed)} of {len(args.trials)} trials failed and are not in the "
-            f"output: {', '.join(str(p) for p, _ in failed)}"
+            f"output: {', '.join(str(p) for p, _ in failed)}{nothing}"
         )
         return 1
     return 0
