@@ -62,6 +62,15 @@ class CalibrationOptions:
         wand markers, corners refined onto the wrong spot).
     outlier_px : float or None
         The threshold, px; None = max(1 px, 6 × the median residual).
+    wand_mismatch_frac : float
+        A wand calibration stops when the median, over the frames, of a triangulated
+        inter-marker distance differs from the wand file's by more than this fraction: the
+        filmed wand is not the one in the file (or the intrinsics are wrong). Only the ratios
+        between the wand's distances can be checked: the wand sets the rig's scale, so a file
+        whose every distance is off by the same factor gives a consistently scaled rig.
+        A good calibration's median distance errors are about 0.1 % (0.25 % with focal
+        lengths 5 % off and held fixed); 3 % leaves room for that and refuses a marker moved
+        by a few millimetres on a 400 mm wand.
     """
 
     model: DistortionModel = DistortionModel.OPENCV
@@ -72,6 +81,7 @@ class CalibrationOptions:
     up: UpAxis = UpAxis.Z
     reject_outliers: bool = True
     outlier_px: float | None = field(default=None, metadata={"range": POSITIVE})
+    wand_mismatch_frac: float = field(default=0.03, metadata={"range": POSITIVE})
 
     def __post_init__(self) -> None:
         check_ranges(self)
@@ -174,6 +184,67 @@ def _refine(posed, points, obs, poses, opts: CalibrationOptions):
     return ba, kept, n_bad
 
 
+def _wand_distance_errors(cams: Sequence[Camera], observations, wand: Wand) -> np.ndarray:
+    """Triangulated minus true inter-marker distances, ``(F', K)`` mm, K = M(M−1)/2 pairs in
+    ``np.triu_indices`` order, over the F' frames where two or more cameras see the whole wand."""
+    iu = np.triu_indices(wand.n_markers, 1)
+    true = wand.distances_mm[iu]
+    full = np.isfinite(observations).all(axis=(-1, -2))
+    errs = []
+    for f in np.flatnonzero(full.sum(axis=0) >= 2):
+        X = triangulate_pixels(cams, observations[:, f])
+        d = np.linalg.norm(X[:, None] - X[None], axis=-1)[iu]
+        errs.append(d - true)
+    return np.array(errs).reshape(-1, len(true))
+
+
+def check_wand_geometry(
+    cams: Sequence[Camera], observations, wand: Wand, *, tolerance_frac: float = 0.03
+) -> None:
+    """Stop when the filmed wand's inter-marker distances do not match the wand file.
+
+    Every frame where two or more cameras see the whole wand is triangulated with the calibrated
+    cameras; a distance whose median relative error exceeds ``tolerance_frac`` means the wand
+    file describes another wand (a marker moved, a wrong file), or the intrinsics are wrong.
+    The bundle adjustment holds the file's geometry fixed, so such a mismatch cannot be fitted
+    away: it leaves the triangulated distances off (and many observations rejected as outliers).
+
+    Parameters
+    ----------
+    cams : sequence (C) of Camera
+        Calibrated (any common frame).
+    observations : (C, F, M, 2) float
+        All identified wand markers, outliers included.
+    wand : Wand
+    tolerance_frac : float
+
+    Raises
+    ------
+    JcorError
+        Naming every distance that disagrees, with the file's and the measured value.
+    """
+    errs = _wand_distance_errors(cams, observations, wand)
+    if len(errs) == 0:
+        return
+    iu = np.triu_indices(wand.n_markers, 1)
+    true = wand.distances_mm[iu]
+    rel = np.median(errs, axis=0) / true
+    bad = np.flatnonzero(np.abs(rel) > tolerance_frac)
+    if bad.size == 0:
+        return
+    names = wand.marker_names
+    parts = [
+        f"markers {names[iu[0][k]]}-{names[iu[1][k]]}: file {true[k]:.1f} mm, measured "
+        f"{true[k] * (1 + rel[k]):.1f} mm ({rel[k] * 100:+.1f} %)"
+        for k in bad
+    ]
+    raise JcorError(
+        f"wand {wand.name}: the filmed wand does not match the wand file ({'; '.join(parts)}; "
+        f"median over {len(errs)} frames, tolerance {tolerance_frac:.0%}); check the wand file's "
+        "marker positions (and marker order), or the cameras' intrinsics"
+    )
+
+
 def _finish(
     *,
     names: Sequence[str],
@@ -211,15 +282,7 @@ def _finish(
 
     wand_errors = None
     if wand is not None:
-        errs = []
-        iu = np.triu_indices(wand.n_markers, 1)
-        true = wand.distances_mm[iu]
-        full = np.isfinite(observations).all(axis=(-1, -2))
-        for f in np.flatnonzero(full.sum(axis=0) >= 2):
-            X = triangulate_pixels(cams, observations[:, f])
-            d = np.linalg.norm(X[:, None] - X[None], axis=-1)[iu]
-            errs.append(d - true)
-        wand_errors = np.concatenate(errs) if errs else np.array([])
+        wand_errors = _wand_distance_errors(cams, observations, wand).ravel()
     report = assess(
         names,
         [c.size for c in cams],
@@ -356,7 +419,8 @@ def calibrate_wand(
     Raises
     ------
     JcorError
-        A camera that never sees the wand, cameras that never overlap.
+        A camera that never sees the wand, cameras that never overlap, a filmed wand whose
+        inter-marker distances do not match the wand file (see :func:`check_wand_geometry`).
     """
     opts = options or wand_options()
     cams = _as_cameras(intrinsics)
@@ -375,8 +439,10 @@ def calibrate_wand(
     obs = np.where(full[..., None, None], obs, np.nan)
     cam_from_ref, ref_from_wand = initial_from_wand(cams, wand.points, obs)
     posed = [replace(c, cam_from_world=T) for c, T in zip(cams, cam_from_ref, strict=True)]
+    identified = obs
     ba, obs, n_bad = _refine(posed, wand.points, obs, ref_from_wand, opts)
     log.info("wand bundle adjustment: RMS %.3f px, %d iterations", ba.rms_px, ba.iterations)
+    check_wand_geometry(ba.cameras, identified, wand, tolerance_frac=opts.wand_mismatch_frac)
     return _finish(
         names=names,
         ba=ba,
@@ -394,5 +460,6 @@ __all__ = [
     "CalibrationResult",
     "calibrate_board",
     "calibrate_wand",
+    "check_wand_geometry",
     "wand_options",
 ]

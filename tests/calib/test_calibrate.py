@@ -225,3 +225,45 @@ def test_mislabelled_wand_markers_are_rejected():
     rot, pos = _worst(res.rig, cams)
     assert rot < 0.1 and pos < 0.5
     assert res.report.rms_px < 1.1 * NOISE_FLOOR_PX
+
+
+@pytest.mark.parametrize("name", ["linear3", "tee5"])
+def test_wand_file_that_does_not_match_the_filmed_wand_is_refused(name):
+    """The file's middle marker moved by 10 % of its segment: the triangulated distances
+    disagree with the file, and the calibration stops naming them; the right file passes."""
+    rng = np.random.default_rng(21)
+    cams = ring_cameras()
+    wand = read_wand(builtin_wand_path(name))
+    obs = wand_observations(cams, wand.points, 120, rng, noise_px=0.1)
+    known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
+    k = 1 if name == "linear3" else 2  # linear3: A-B-C; tee5: the bar's right end
+    moved = wand.points.copy()
+    moved[k] += 0.1 * (moved[k] - moved[k - 1])
+    wrong = Wand(name="wrong", marker_names=wand.marker_names, points=moved)
+    a, b = wand.marker_names[k - 1], wand.marker_names[k]
+    true_mm = float(np.linalg.norm(wand.points[k] - wand.points[k - 1]))
+    with pytest.raises(
+        JcorError,
+        match=rf"wand wrong: the filmed wand does not match the wand file \(.*markers {a}-{b}: "
+        rf"file {1.1 * true_mm:.1f} mm, measured {true_mm:.1f} mm \(-9\.1 %\).*check the wand "
+        r"file",
+    ):
+        calibrate_wand(wrong, obs, known)
+    res = calibrate_wand(wand, obs, known)
+    assert abs(res.report.wand_length_error_mean_mm) < 0.05
+
+
+def test_wand_check_tolerance():
+    rng = np.random.default_rng(22)
+    cams = ring_cameras()
+    wand = read_wand(builtin_wand_path("linear3"))
+    obs = wand_observations(cams, wand.points, 60, rng, noise_px=0.1)
+    known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
+    moved = wand.points.copy()
+    moved[1, 0] += 2.5  # A-B 2 % long: inside the default tolerance, outside 1 %
+    wrong = Wand(name="wrong", marker_names=wand.marker_names, points=moved)
+    calibrate_wand(wrong, obs, known)
+    with pytest.raises(JcorError, match=r"markers A-B: file 127\.5 mm.*tolerance 1%"):
+        calibrate_wand(wrong, obs, known, options=wand_options(wand_mismatch_frac=0.01))
+    with pytest.raises(ValueError, match="wand_mismatch_frac"):
+        CalibrationOptions(wand_mismatch_frac=0.0)
