@@ -10,7 +10,14 @@ from jcor.fileio import write_json
 from recon.formats import write_trajectory
 from recon.pipeline import ReconResult
 
-__all__ = ["write_result"]
+__all__ = ["summary_path", "write_result"]
+
+
+def summary_path(first: str | os.PathLike) -> Path:
+    """Where the summary of a reconstruction written to ``first`` goes:
+    ``<stem>.summary.json`` beside it."""
+    first = Path(first)
+    return first.with_name(first.stem + ".summary.json")
 
 
 def write_result(result: ReconResult, outputs: Sequence[str | os.PathLike]) -> list[Path]:
@@ -20,7 +27,5 @@ def write_result(result: ReconResult, outputs: Sequence[str | os.PathLike]) -> l
     for p in outputs:
         written.append(Path(write_trajectory(p, result.trajectory)))
     if outputs:
-        first = Path(outputs[0])
-        js = first.with_name(first.stem + ".summary.json")
-        written.append(write_json(js, result.summary.to_dict()))
+        written.append(write_json(summary_path(outputs[0]), result.summary.to_dict()))
     return written
