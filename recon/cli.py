@@ -127,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
     from recon.pipeline import reconstruct
 
     log = logging.getLogger("recon.cli")
+    outputs = _outputs(args)
+    outputs.check()  # before the labels file or any footage is read
     initial, frame = (None, 0) if args.labels is None else _labels(args.labels)
     options = ReconOptions(
         detect=DetectOptions(threshold=args.threshold),
@@ -140,9 +142,29 @@ def run(args: argparse.Namespace) -> int:
         initial_labels=initial,
         initial_frame=frame,
     )
-    result = reconstruct(args.capture, args.rig, _markerset(args.markers), options)
-    written = write_result(result, args.output)
+    with outputs:
+        result = reconstruct(args.capture, args.rig, _markerset(args.markers), options)
+        write_result(result, args.output)
     print(result.summary.format())
-    for p in written:
+    for p in outputs.written:
         log.info("wrote %s", p)
     return 0
+
+
+def _outputs(args: argparse.Namespace):
+    """The run's outputs (every -o and the summary), checked before the footage is read."""
+    from pathlib import Path
+
+    from jcor.outputs import OutputSet
+    from recon.formats import SUFFIXES
+    from recon.markerset import BUILTIN_SETS
+    from recon.output import summary_path
+
+    markers = None if args.markers in (None, *BUILTIN_SETS) else args.markers
+    outputs = OutputSet(
+        "jcor reconstruct", inputs=[args.capture, args.rig, markers, args.labels]
+    )
+    for p in args.output:
+        outputs.file("-o", Path(p), suffixes=SUFFIXES)
+    outputs.file("-o", summary_path(args.output[0]))
+    return outputs
