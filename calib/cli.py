@@ -126,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
     from recon.observations import board_observations, camera_names, wand_observations
 
     log = logging.getLogger("calib.cli")
+    outputs = _outputs(args)
+    outputs.check()  # before the footage is read
     progress = not args.no_progress
     intrinsics = read_rig(args.intrinsics) if args.intrinsics else None
     names = list(intrinsics.names) if intrinsics is not None else camera_names(args.capture)
@@ -162,13 +164,36 @@ def run(args: argparse.Namespace) -> int:
     rig = result.rig
     if args.origin_capture:
         rig = _static_origin(args, rig)
-    write_rig(args.output, rig)
+    with outputs:
+        write_rig(args.output, rig)
+        if args.report:
+            write_report(args.report, result.report, obs, sizes)
     log.info("wrote %s", args.output)
     if args.report:
-        write_report(args.report, result.report, obs, sizes)
         log.info("wrote the report to %s", args.report)
     print(result.report.to_text())
     return 0
+
+
+def _outputs(args: argparse.Namespace):
+    """The rig file and the report folder, declared against every input of the run."""
+    from pathlib import Path
+
+    from calib.rigfile import FILESTORAGE_SUFFIXES, TOML_SUFFIXES
+    from jcor.outputs import OutputSet
+
+    def spec_file(spec):  # a wand given by name is a built-in one, not a path
+        return spec if spec and Path(spec).suffix == ".toml" else None
+
+    inputs = [args.capture, args.intrinsics, spec_file(args.wand), args.origin_capture,
+              spec_file(args.origin_target)]
+    outputs = OutputSet("jcor calibrate", inputs=inputs)
+    outputs.file("-o", Path(args.output), suffixes=TOML_SUFFIXES + FILESTORAGE_SUFFIXES)
+    if args.report:
+        report = outputs.files_in("--report", Path(args.report))
+        for name in ("report.txt", "report.json"):
+            outputs.file("--report", report / name)
+    return outputs
 
 
 def _load_wand(spec: str):
