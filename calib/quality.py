@@ -220,8 +220,7 @@ def write_report(
     """Write ``report.txt``, ``report.json`` and ``coverage_<camera>.png`` into ``directory``."""
     import cv2
 
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    d = Path(directory)  # created by the atomic writes (and removed again if the run fails)
     obs = np.asarray(observations, dtype=np.float64)
     out = [
         write_text_atomic(d / "report.txt", report.to_text() + "\n"),
