@@ -15,6 +15,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "(synth_render/scenes/NAME.toml) also works",
     )
     parser.add_argument("-o", "--output", required=True, help="output folder (created)")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the contents of a non-empty output folder (refused without it)",
+    )
     add_option(
         parser, "--seed", Scene, "seed", default=None, type=int, help="override the scene's seed"
     )
@@ -41,16 +46,25 @@ def _scene_path(arg: str):
 def run(args: argparse.Namespace) -> int:
     import dataclasses
     import logging
+    from pathlib import Path
 
+    from jcor.outputs import OutputSet
     from synth_render.capture import render_capture
     from synth_render.scene import load_scene
 
     log = logging.getLogger("jcor.render")
-    scene = load_scene(_scene_path(args.scene))
+    target = Path(args.output)
+    scene_path = _scene_path(args.scene)
+    # rendered into a temporary sibling folder, swapped in only when complete
+    outputs = OutputSet("jcor render", inputs=[scene_path])
+    work = outputs.folder("-o", target, overwrite=args.overwrite)
+    outputs.check()
+    scene = load_scene(scene_path)
     if args.seed is not None:
         scene = dataclasses.replace(scene, seed=args.seed)
-    out = render_capture(scene, args.output, progress=not args.no_progress, preview=args.preview)
-    log.info("wrote %s (rig %s, truth %s)", out.root, out.rig.name, out.truth.relative_to(out.root))
+    with outputs:
+        out = render_capture(scene, work, progress=not args.no_progress, preview=args.preview)
+    log.info("wrote %s (rig %s, truth %s)", target, out.rig.name, out.truth.relative_to(out.root))
     if out.preview:
-        log.info("preview: %s", out.preview)
+        log.info("preview: %s", target / out.preview.relative_to(out.root))
     return 0

@@ -17,7 +17,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=Path,
         default=Path("jcor-demo"),
         metavar="DIR",
-        help="output folder (default: ./jcor-demo)",
+        help="output folder (default: ./jcor-demo); a previous demo or validation output "
+        "there is replaced, any other non-empty folder refused",
     )
     add_common(parser, trials=DEMO_TRIALS)
 
@@ -26,8 +27,9 @@ def run(args: argparse.Namespace) -> int:
     from importlib import resources
 
     from synth_render.scene import load_scene
-    from synth_render.validate_cli import run_and_report
+    from synth_render.validate_cli import output_set, run_and_report
 
+    outputs, work = output_set("demo", args.output)
     source = resources.files("synth_render") / "scenes" / "demo.toml"
     with resources.as_file(source) as path:
         scene = load_scene(path)
@@ -36,7 +38,12 @@ def run(args: argparse.Namespace) -> int:
         f"reconstructing {args.n_trials} trials and estimating their joint centres"
     )
     code = run_and_report(
-        scene, "built-in demo scene (synth_render/scenes/demo.toml)", args.output, args
+        scene,
+        "built-in demo scene (synth_render/scenes/demo.toml)",
+        args.output,
+        args,
+        outputs,
+        work,
     )
     print(
         "The targets are the validation targets for the 1280×1024 default scene; on the built-in "

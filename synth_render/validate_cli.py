@@ -47,7 +47,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=Path,
         required=True,
         metavar="DIR",
-        help="output folder (renders, rigs, tracks, report.md, validation.json)",
+        help="output folder (renders, rigs, tracks, report.md, validation.json); a previous "
+        "validate or demo output there is replaced, any other non-empty folder refused",
     )
     add_common(parser)
 
@@ -67,7 +68,23 @@ def print_summary(validation) -> None:
     print(diagnosis(validation))
 
 
-def run_and_report(scene, source: str, out: Path, args) -> int:
+#: The commands whose previous output folder ``jcor validate`` and ``jcor demo`` replace
+#: without asking (they recognise it by the ``.jcor-output`` file jcor writes into it).
+OWN_OUTPUTS = ("validate", "demo")
+
+
+def output_set(command: str, out: Path, inputs=()):
+    """The run's output folder, checked: empty, new, or a previous validation/demo output.
+    Returns the output set and the temporary sibling folder the run is built in."""
+    from jcor.outputs import OutputSet
+
+    outputs = OutputSet(f"jcor {command}", inputs=inputs)
+    work = outputs.folder("-o", out, own=OWN_OUTPUTS)
+    outputs.check()
+    return outputs, work
+
+
+def run_and_report(scene, source: str, out: Path, args, outputs=None, work=None) -> int:
     from synth_render.validate import ValidationOptions, run_validation
     from synth_render.validation_report import write_report
 
@@ -77,14 +94,19 @@ def run_and_report(scene, source: str, out: Path, args) -> int:
         centroid_fit=args.centroid_fit,
         progress=not args.no_progress,
     )
-    validation = run_validation(scene, out, options, scene_source=source)
-    written = write_report(validation)
+    if outputs is None:
+        outputs, work = output_set("validate", out)
+    with outputs:  # built in ``work``, swapped in for ``out`` only when complete
+        validation = run_validation(scene, work, options, scene_source=source)
+        written = write_report(validation)
     print_summary(validation)
-    print(f"report: {written[-2]}  ({len(written)} files in {out})")
+    print(f"report: {out / written[-2].relative_to(work)}  ({len(written)} files in {out})")
     return 0
 
 
 def run(args: argparse.Namespace) -> int:
     from synth_render.scene import load_scene
 
-    return run_and_report(load_scene(args.scene), str(args.scene), args.output, args)
+    outputs, work = output_set("validate", args.output, inputs=[args.scene])
+    scene = load_scene(args.scene)
+    return run_and_report(scene, str(args.scene), args.output, args, outputs, work)
