@@ -52,7 +52,8 @@ def _atomic(target: Path, suffix: str | None, data: bytes | None) -> Iterator[Pa
             run.make_parent(target)
         else:
             target.parent.mkdir(parents=True, exist_ok=True)
-        outputs.remove_stale(target)
+        if staged:  # a run's declared targets were cleaned when it began; these are few
+            outputs.remove_stale(target)
         tmp = outputs.create_temp(target, suffix)
         if data is None:
             yield tmp
