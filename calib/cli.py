@@ -197,12 +197,9 @@ def _outputs(args: argparse.Namespace):
 
 
 def _load_wand(spec: str):
-    from pathlib import Path
+    from calib.wand import load_wand
 
-    from calib.wand import builtin_wand_path, read_wand
-
-    p = Path(spec)
-    return read_wand(p if p.suffix == ".toml" else builtin_wand_path(spec))
+    return load_wand(spec)
 
 
 def _static_origin(args: argparse.Namespace, rig):

@@ -25,6 +25,7 @@ symmetric T) is rejected, because two cameras could then label it differently.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -71,6 +72,16 @@ class Wand:
             raise ValueError(f"wand {self.name}: needs {m} distinct marker names, got {names}")
         if not np.all(np.isfinite(pts)):
             raise ValueError(f"wand {self.name}: marker positions must be finite")
+        dia = self.marker_diameter_mm
+        try:
+            ok = not isinstance(dia, bool) and math.isfinite(float(dia)) and float(dia) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(
+                f"wand {self.name}: marker_diameter_mm must be a finite number > 0 (mm), "
+                f"got {dia!r}"
+            )
         d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
         iu = np.triu_indices(m, 1)
         if d[iu].min() < max(1e-6, 0.5 * float(self.marker_diameter_mm)):
@@ -161,25 +172,65 @@ def read_wand(path: str | os.PathLike) -> Wand:
             raise InputFileError(f"{p}: markers.{name}: expected [x, y, z] in mm") from None
         if xyz.shape != (3,):
             raise InputFileError(f"{p}: markers.{name}: expected [x, y, z] in mm, got {value!r}")
+        if not np.all(np.isfinite(xyz)):
+            raise InputFileError(
+                f"{p}: markers.{name}: coordinates must be finite numbers (mm), got {value!r}"
+            )
         pts.append(xyz)
+    dia = doc.get("marker_diameter_mm", 14.0)
+    if isinstance(dia, bool) or not isinstance(dia, int | float):
+        raise InputFileError(f"{p}: marker_diameter_mm: must be a number (mm), got {dia!r}")
+    if not (math.isfinite(dia) and dia > 0):
+        raise InputFileError(
+            f"{p}: marker_diameter_mm: must be a finite number > 0 (mm), got {dia!r}"
+        )
     try:
         return Wand(
             name=str(doc.get("name", p.stem)),
             marker_names=tuple(markers),
             points=np.array(pts),
-            marker_diameter_mm=float(doc.get("marker_diameter_mm", 14.0)),
+            marker_diameter_mm=float(dia),
         )
     except ValueError as exc:
         raise InputFileError(f"{p}: {exc}") from None
 
 
+_WANDS = Path(__file__).with_name("wands")
+
+
+def builtin_wands() -> tuple[str, ...]:
+    """The names of the wands shipped with jcor (``calib/wands/<name>.toml``), sorted."""
+    return tuple(sorted(q.stem for q in _WANDS.glob("*.toml")))
+
+
 def builtin_wand_path(name: str) -> Path:
-    """Path of a wand shipped with jcor (``calib/wands/<name>.toml``)."""
-    p = Path(__file__).with_name("wands") / f"{name}.toml"
-    if not p.is_file():
-        have = sorted(q.stem for q in p.parent.glob("*.toml"))
-        raise InputFileError(f"no built-in wand {name!r}; built-in wands: {', '.join(have)}")
-    return p
+    """Path of a wand shipped with jcor (``calib/wands/<name>.toml``).
+
+    Raises
+    ------
+    InputFileError
+        When there is no such built-in wand; the message lists the built-in wands.
+    """
+    have = builtin_wands()
+    if name not in have:
+        raise InputFileError(
+            f"no built-in wand {name!r}; built-in wands: {', '.join(have)} (or give the path "
+            "of a wand .toml file)"
+        )
+    return _WANDS / f"{name}.toml"
+
+
+def load_wand(spec: str | os.PathLike) -> Wand:
+    """A wand from ``spec``: the path of a wand file, or the name of a built-in wand.
+
+    A spec ending in ``.toml`` (in any case), holding a path separator, or naming an existing
+    file is a path; anything else is a built-in name.
+    """
+    text = os.fspath(spec)
+    p = Path(text)
+    if p.suffix.lower() == ".toml" or "/" in text or os.sep in text or p.is_file():
+        return read_wand(p)
+    return read_wand(builtin_wand_path(text))
 
 
 def identify_wand(points, wand: Wand, camera=None, *, tol_px: float = 2.0) -> np.ndarray:
