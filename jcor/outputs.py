@@ -324,7 +324,7 @@ class OutputSet:
         An existing non-empty folder is refused unless ``overwrite`` or it holds jcor's
         marker file naming one of the commands in ``own``.
         """
-        p = Path(path)
+        p = _resolve(Path(path))  # '.' and 'out/' have a name once resolved
         self._replace.append((option, p, p.with_name(f".{p.name}{TMP_TAG}{os.getpid()}"),
                               overwrite, tuple(own)))
         return self._replace[-1][2]
@@ -456,12 +456,7 @@ class OutputSet:
                 (work / MARKER).write_text(f"written by {self.command}\n", encoding="utf-8")
             for tmp, target in self._staged:
                 os.chmod(tmp, 0o666 & ~_umask())
-            for tmp, target in self._staged:
-                os.replace(tmp, target)
-                self.written.append(target)
-            for d in {t.parent for _tmp, t in self._staged}:
-                _fsync_dir(d)
-            self._staged = []
+            self._rename_staged()
             for _o, p, work, *_ in self._replace:
                 old = p.with_name(f".{p.name}{OLD_TAG}{os.getpid()}")
                 if p.is_dir():
@@ -474,6 +469,48 @@ class OutputSet:
         finally:
             _unblock_signals(blocked)
 
+    def _rename_staged(self) -> None:
+        """Rename every staged file onto its target; if one rename fails, put back the ones
+        already done (from hard-linked copies of the previous files) and raise."""
+        backups: dict[Path, Path | None] = {}
+        for _tmp, target in self._staged:
+            backup = target.with_name(f".{target.name}{OLD_TAG}{os.getpid()}")
+            try:
+                if target.is_file():
+                    with contextlib.suppress(FileNotFoundError):
+                        backup.unlink()
+                    os.link(target, backup)
+                    backups[target] = backup
+                else:
+                    backups[target] = None
+            except OSError:
+                backups[target] = None  # no hard links here: the rename alone
+        done: list[Path] = []
+        try:
+            for tmp, target in self._staged:
+                try:
+                    os.replace(tmp, target)
+                except OSError as exc:
+                    raise write_error(target, exc) from exc
+                done.append(target)
+        except BaseException:
+            for target in done:
+                with contextlib.suppress(OSError):
+                    if backups[target] is not None:
+                        os.replace(backups[target], target)
+                    else:
+                        target.unlink()
+            raise
+        finally:
+            for backup in backups.values():
+                if backup is not None:
+                    with contextlib.suppress(OSError):
+                        backup.unlink()
+        self.written.extend(done)
+        for d in {t.parent for _tmp, t in self._staged}:
+            _fsync_dir(d)
+        self._staged = []
+
     def _abort(self) -> None:
         for tmp, _target in self._staged:
             with contextlib.suppress(OSError):
@@ -484,7 +521,8 @@ class OutputSet:
         for d in reversed(self._made_dirs):
             with contextlib.suppress(OSError):
                 d.rmdir()
-        _last_abort[:] = [str(p) for p in self._targets() if p not in self.written]
+        files = [p for _o, p, _s in self._files] + [p for _o, p, *_ in self._replace]
+        _last_abort[:] = [str(p) for p in files if p not in self.written]
 
     # locking ----------------------------------------------------------------------------
 
