@@ -36,6 +36,7 @@ import numpy as np
 
 from jcor.errors import InputFileError
 from jcor.fileio import read_toml
+from jcor.names import is_file_spec
 from jcor.shapes import check_shape
 
 _COLLINEAR_TOL = 1e-3  # relative to the wand's length
@@ -221,16 +222,11 @@ def builtin_wand_path(name: str) -> Path:
 
 
 def load_wand(spec: str | os.PathLike) -> Wand:
-    """A wand from ``spec``: the path of a wand file, or the name of a built-in wand.
-
-    A spec ending in ``.toml`` (in any case), holding a path separator, or naming an existing
-    file is a path; anything else is a built-in name.
-    """
-    text = os.fspath(spec)
-    p = Path(text)
-    if p.suffix.lower() == ".toml" or "/" in text or os.sep in text or p.is_file():
-        return read_wand(p)
-    return read_wand(builtin_wand_path(text))
+    """A wand from ``spec``: the path of a wand file, or the name of a built-in wand
+    (see :func:`jcor.names.is_file_spec`)."""
+    if is_file_spec(spec):
+        return read_wand(spec)
+    return read_wand(builtin_wand_path(os.fspath(spec)))
 
 
 def identify_wand(points, wand: Wand, camera=None, *, tol_px: float = 2.0) -> np.ndarray:

@@ -90,18 +90,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _markerset(arg):
-    from pathlib import Path
+    from recon.markerset import load_markerset
 
-    from recon.markerset import BUILTIN_SETS, builtin_markerset, default_markerset, read_markerset
-
-    if arg is None:
-        return default_markerset()
-    if arg in BUILTIN_SETS:
-        return builtin_markerset(arg)
-    return read_markerset(Path(arg))
+    return load_markerset(arg)
 
 
 def _labels(path):
+    """The labelled frame of a ``--labels`` file: ({marker: [x, y, z]}, frame).
+
+    The frame is checked against the capture's frame count in :func:`recon.pipeline.reconstruct`.
+    """
+    import math
     from pathlib import Path
 
     from jcor.errors import InputFileError
@@ -113,9 +112,23 @@ def _labels(path):
     if not isinstance(pos, dict) or not pos:
         raise InputFileError(f"labels file {p}: needs a [positions] table of MARKER = [x, y, z]")
     for k, v in pos.items():
-        if not (isinstance(v, list) and len(v) == 3):
-            raise InputFileError(f"labels file {p}: positions.{k} must be [x, y, z] in mm")
-    return {k: [float(x) for x in v] for k, v in pos.items()}, int(data.get("frame", 0))
+        if not (
+            isinstance(v, list)
+            and len(v) == 3
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+            and all(math.isfinite(x) for x in v)
+        ):
+            raise InputFileError(
+                f"labels file {p}: positions.{k} must be [x, y, z], three finite numbers in mm, "
+                f"got {v!r}"
+            )
+    frame = data.get("frame", 0)
+    if isinstance(frame, bool) or not isinstance(frame, int) or frame < 0:
+        raise InputFileError(
+            f"labels file {p}: frame must be a whole number ≥ 0 (the index of the labelled "
+            f"frame, counting from 0), got {frame!r}"
+        )
+    return {k: [float(x) for x in v] for k, v in pos.items()}, frame
 
 
 def run(args: argparse.Namespace) -> int:

@@ -31,6 +31,7 @@ import numpy as np
 
 from jcor.errors import InputFileError
 from jcor.fileio import read_toml
+from jcor.names import is_file_spec
 from jcor.shapes import check_shape
 
 __all__ = [
@@ -39,6 +40,7 @@ __all__ = [
     "MarkerSet",
     "builtin_markerset",
     "default_markerset",
+    "load_markerset",
     "read_markerset",
 ]
 
@@ -174,9 +176,20 @@ def builtin_markerset(name: str) -> MarkerSet:
     """One of :data:`BUILTIN_SETS` by name."""
     if name not in BUILTIN_SETS:
         raise InputFileError(
-            f"no built-in marker set {name!r}; choose one of {', '.join(BUILTIN_SETS)}"
+            f"no built-in marker set {name!r}; built-in sets: {', '.join(BUILTIN_SETS)} "
+            "(or give the path of a marker-set .toml file)"
         )
     return read_markerset(_DIR / f"{name}.toml")
+
+
+def load_markerset(spec: str | os.PathLike | None) -> MarkerSet:
+    """A marker set from ``spec``: a marker-set file, the name of a built-in set, or None for
+    :data:`DEFAULT_SET` (a path is told from a name by :func:`jcor.names.is_file_spec`)."""
+    if spec is None:
+        return default_markerset()
+    if is_file_spec(spec):
+        return read_markerset(spec)
+    return builtin_markerset(os.fspath(spec))
 
 
 def default_markerset() -> MarkerSet:

@@ -1,0 +1,106 @@
+"""Names read from input files that become file or folder names.
+
+A camera name from a rig file names the camera's folder in a capture (``<capture>/<camera>/``)
+and the report's ``coverage_<camera>.png``; a scene's ``name_prefix`` names the rendered
+cameras and their folders. Such a name must stay one plain name inside its folder: no path
+separator, not ``.`` or ``..``, nothing absolute, no control characters. :func:`check_path_name`
+is the one check, called where the name is parsed, so that the message names the file and key.
+
+Only the standard library is imported here.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+from jcor.errors import InputFileError
+
+__all__ = [
+    "ALLOWED_NAME",
+    "MAX_NAME_LENGTH",
+    "check_path_name",
+    "is_file_spec",
+    "path_name_problem",
+]
+
+MAX_NAME_LENGTH = 100
+
+# Letters (any script), digits, '_', '-', '.', '+' and spaces; the first character a letter,
+# digit or '_' (so never '.', '..', a hidden file, an option-like '-x' or a leading space),
+# the last not a space or '.' (which some file systems drop).
+_NAME = re.compile(r"\w(?:[\w .+-]*[\w+-])?")
+
+ALLOWED_NAME = (
+    "letters, digits, '_', '-', '.', '+' and spaces, starting with a letter, digit or '_' "
+    f"and ending with neither a space nor '.', at most {MAX_NAME_LENGTH} characters"
+)
+
+
+def path_name_problem(name: object) -> str | None:
+    """Why ``name`` cannot be a file or folder name (None if it can)."""
+    if not isinstance(name, str):
+        return f"must be a string, got {type(name).__name__}"
+    if not name:
+        return "is empty"
+    if len(name) > MAX_NAME_LENGTH:
+        return f"is {len(name)} characters long"
+    if "/" in name or "\\" in name or os.sep in name or (os.altsep and os.altsep in name):
+        return "holds a path separator"
+    if name in (".", ".."):
+        return "is a reference to a folder"
+    if not name.isprintable():
+        return "holds a control or unprintable character"
+    if _NAME.fullmatch(name) is None:
+        bad = [c for c in name if not re.fullmatch(r"[\w .+-]", c)]
+        if bad:
+            return f"holds {bad[0]!r}"
+        return "starts or ends with a character not allowed there"
+    return None
+
+
+def check_path_name(name: object, what: str, source: str | os.PathLike | None = None) -> str:
+    """Return ``name`` if it can be used as one file or folder name, else raise.
+
+    Parameters
+    ----------
+    name : str
+        The name as read from the file.
+    what : str
+        The key it came from, for the message (``"[cam_0] name"``, ``"[rig] name_prefix"``).
+    source : path-like or str, optional
+        The file it came from.
+
+    Raises
+    ------
+    InputFileError
+        ``"rig.toml: [cam_0] name '../x': holds a path separator; a name that becomes a file
+        or folder name may hold only letters, digits, ..."``.
+    """
+    why = path_name_problem(name)
+    if why is None:
+        return name  # type: ignore[return-value]
+    prefix = f"{source}: " if source is not None else ""
+    shown = ""
+    if isinstance(name, str):
+        cut = 2 * MAX_NAME_LENGTH
+        shown = f" {name[:cut]!r}" + ("..." if len(name) > cut else "")
+    raise InputFileError(
+        f"{prefix}{what}{shown}: {why}; a name that becomes a file or folder name may hold "
+        f"only {ALLOWED_NAME}"
+    )
+
+
+def is_file_spec(spec: str | os.PathLike) -> bool:
+    """Whether ``spec`` (``--wand``, ``--markers``, a scene) is a file path, not a built-in name.
+
+    It is when it ends in ``.toml`` (in any case), holds a path separator, or names an
+    existing file; anything else is the name of a built-in.
+    """
+    text = os.fspath(spec)
+    return (
+        os.path.splitext(text)[1].lower() == ".toml"
+        or "/" in text
+        or "\\" in text
+        or os.path.isfile(text)
+    )
