@@ -330,9 +330,10 @@ class OutputSet:
         return self._replace[-1][2]
 
     def _all(self) -> list[tuple[str, Path, str]]:
-        return ([(o, p, "file") for o, p, _ in self._files]
-                + [(o, p, "folder") for o, p in self._folders]
-                + [(o, p, "whole") for o, p, *_ in self._replace])
+        # folders first, so that a folder that cannot be one is named before its files
+        return ([(o, p, "folder") for o, p in self._folders]
+                + [(o, p, "whole") for o, p, *_ in self._replace]
+                + [(o, p, "file") for o, p, _ in self._files])
 
     # checking ---------------------------------------------------------------------------
 
@@ -341,7 +342,7 @@ class OutputSet:
         seen: dict[Path, str] = {}
         for option, p, kind in self._all():
             r = _resolve(p)
-            if r in seen and not (kind == "folder" and seen[r].endswith("folder")):
+            if r in seen and not (kind == "folder" and seen[r].endswith(" folder")):
                 raise JcorError(f"{option} {p}: the same path is given twice as an output "
                                 f"({seen[r].split(' ')[0]}); give each output its own path")
             seen.setdefault(r, f"{option} {kind}")
