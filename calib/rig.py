@@ -169,3 +169,70 @@ class Rig:
 
     def __iter__(self) -> Iterator[Camera]:
         return iter(self.cameras)
+
+
+def check_rig_geometry(
+    rig: Rig,
+    names: tuple[str, ...] | list[str],
+    *,
+    marker_diameter_mm: float,
+    min_spacing_diameters: float,
+    max_distance_mm: float,
+) -> None:
+    """Refuse a rig that cannot triangulate markers of this size, naming the cause.
+
+    In this order: fewer than two cameras (in the rig, or among ``names``, the cameras of the
+    capture); a camera farther than ``max_distance_mm`` from the world origin (a translation
+    that no lab holds, e.g. 1e308); cameras whose widest spacing is below
+    ``min_spacing_diameters`` × the largest marker diameter (a rig in metres labelled mm puts
+    its cameras a few "mm" apart). Non-finite values never get here: :class:`Camera` refuses
+    them.
+
+    Parameters
+    ----------
+    rig : Rig
+    names : sequence of str
+        The cameras that will be used, all in the rig.
+    marker_diameter_mm : float
+        The largest marker's diameter.
+    min_spacing_diameters, max_distance_mm : float
+        The rules (``recon.options.ReconOptions`` holds their defaults).
+
+    Raises
+    ------
+    JcorError
+    """
+    import numpy as np
+
+    if len(rig) < 2:
+        raise JcorError(
+            f"the rig has only one camera ({rig.names[0]}); 3D positions need at least two "
+            "calibrated cameras that see the markers: calibrate the others with it"
+        )
+    if len(names) < 2:
+        raise JcorError(
+            f"the capture has only one camera of the rig ({', '.join(names) or 'none'}); 3D "
+            "positions need at least two cameras that see the markers: add the footage of "
+            f"another (the rig has {', '.join(rig.names)})"
+        )
+    cams = [rig.camera(n) for n in names]
+    for c in cams:
+        t = np.asarray(c.cam_from_world.translation, dtype=float)
+        s = float(np.abs(t).max())  # |centre| = |t|, compared without overflow
+        if s > max_distance_mm or (s > 0 and np.linalg.norm(t / s) > max_distance_mm / s):
+            raise JcorError(
+                f"camera {c.name}: its translation ({', '.join(f'{v:.4g}' for v in t)}) mm puts "
+                f"it more than {max_distance_mm:g} mm from the world origin, farther than any lab; "
+                "the rig file's value is wrong: recalibrate, or fix the camera's translation"
+            )
+    centres = np.array([c.center_world for c in cams])
+    d = np.linalg.norm(centres[:, None] - centres[None], axis=-1)
+    i, j = np.unravel_index(int(np.argmax(d)), d.shape)
+    need = min_spacing_diameters * marker_diameter_mm
+    if d[i, j] < need:
+        raise JcorError(
+            f"the cameras are at most {d[i, j]:.3g} mm apart ({cams[i].name}–{cams[j].name}), "
+            f"less than {min_spacing_diameters:g} × the largest marker ({marker_diameter_mm:g} "
+            f"mm); the rig's translations look like metres (or another unit) labelled mm: "
+            "convert them to mm (× 1000 from metres) or recalibrate"
+        )

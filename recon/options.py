@@ -10,7 +10,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
-from jcor.options import POSITIVE, at_least, check_ranges
+from jcor.options import POSITIVE, at_least, between, check_ranges
 from recon.detect import DetectOptions
 from recon.label import LabelOptions
 from recon.match import MatchOptions
@@ -59,6 +59,19 @@ class ReconOptions:
         A user-labelled frame (marker -> position mm) at ``initial_frame``; overrides the
         automatic first-frame fit.
     initial_frame : int
+    min_camera_spacing_diameters : float
+        The widest spacing of the capture's cameras must be at least this many times the
+        largest marker's diameter (10 × 10 mm = 100 mm); a rig in metres labelled mm has its
+        cameras a few "mm" apart. See :func:`calib.rig.check_rig_geometry`.
+    max_camera_distance_mm : float
+        No camera may be farther than this from the world origin (1e5 mm = 100 m).
+    blank_camera_frac : float
+        A camera that finds no blob in more than this share of its frames is named (black,
+        saturated or noisy images, or a blob threshold out of range); with fewer than two
+        other cameras the run stops, otherwise a failed labelling names it as the cause.
+    noise_blobs_per_marker : float
+        A camera that finds more than this many blobs per marker of the set in every frame is
+        named as seeing noise (or reflections) rather than markers, like a blank camera.
     """
 
     detect: DetectOptions = field(default_factory=DetectOptions)
@@ -76,6 +89,10 @@ class ReconOptions:
     allow_missing_markers: bool = False
     initial_labels: Mapping[str, Sequence[float]] | None = None
     initial_frame: int = field(default=0, metadata={"range": at_least(0)})
+    min_camera_spacing_diameters: float = field(default=10.0, metadata={"range": POSITIVE})
+    max_camera_distance_mm: float = field(default=1e5, metadata={"range": POSITIVE})
+    blank_camera_frac: float = field(default=0.5, metadata={"range": between(0.0, 1.0)})
+    noise_blobs_per_marker: float = field(default=5.0, metadata={"range": POSITIVE})
 
     def __post_init__(self) -> None:
         check_ranges(self)

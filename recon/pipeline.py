@@ -19,15 +19,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.rig import Rig
+from calib.rig import Rig, check_rig_geometry
 from jcor.errors import JcorError
 from recon.capture_detect import detect_capture
 from recon.frames import Capture, capture_rate_hz, open_capture
-from recon.label import Labelling, label_tracks
+from recon.label import LabelError, Labelling, label_tracks
 from recon.markerset import MarkerSet, default_markerset, read_markerset
 from recon.match import FramePoints, match_frames
 from recon.options import ReconOptions
-from recon.summary import ReconSummary, summarise
+from recon.summary import ReconSummary, camera_blob_problems, summarise
 from recon.track import TrackOptions, Tracks, link_tracks
 from recon.trajectory import Trajectory
 
@@ -110,6 +110,44 @@ def open_inputs(
     return capture, rig, ms
 
 
+def _describe_images(cap: Capture, camera: int, counts: np.ndarray, opt: ReconOptions) -> str:
+    """What one of a camera's problem frames shows, and what to do about it."""
+    row = counts[camera]
+    frame = int(np.flatnonzero(row == 0)[0]) if (row == 0).any() else int(np.argmax(row))
+    img = next(cap.streams[camera].iter_frames(frame, frame + 1))[1]
+    threshold = opt.detect.threshold
+    if img is None:
+        return "check the camera's footage and exposure"
+    grey = np.asarray(img, dtype=np.float64)
+    if grey.ndim == 3:
+        grey = grey[..., :3].mean(axis=-1)
+    lo, hi = float(grey.min()), float(grey.max())
+    full = float(np.iinfo(img.dtype).max) if np.issubdtype(img.dtype, np.integer) else 1.0
+    where = f"(frame {frame}: grey levels {lo:g}–{hi:g})"
+    if threshold is not None and (row == 0).mean() > opt.blank_camera_frac and threshold >= hi:
+        return (
+            f"with the blob threshold {threshold:g}, above every pixel {where}: lower "
+            "--threshold below the markers' grey level, or leave it out (automatic)"
+        )
+    if hi - lo <= 0.02 * full:
+        kind = "black" if hi <= 0.5 * full else "saturated"
+        fix = (
+            "check the lens cap, the exposure and the strobes"
+            if kind == "black"
+            else "lower the exposure or the gain"
+        )
+        return f"the images are uniformly {kind} {where}: {fix}"
+    bright = float((grey > (lo + hi) / 2).mean())
+    if bright > 0.1:
+        return (
+            f"{bright:.0%} of the image is bright {where}, noise or a bright scene rather than "
+            "markers on a dark background: check the exposure, gain and the camera's footage"
+        )
+    if threshold is not None:
+        return f"check the blob threshold {threshold:g} (--threshold) and the exposure {where}"
+    return f"check the exposure, reflections in view, and the blob threshold (--threshold) {where}"
+
+
 def reconstruct(
     capture: str | os.PathLike | Capture,
     rig,
@@ -139,8 +177,11 @@ def reconstruct(
         Missing camera folder or video, empty folder, unreadable video, image size that does
         not match the rig.
     JcorError
-        Frame-count mismatch with ``strict``; markers never found (unless allowed);
-        a marker set that cannot be fitted at all.
+        Frame-count mismatch with ``strict``; a rig that cannot triangulate (one camera,
+        implausible translations, see :func:`calib.rig.check_rig_geometry`); fewer than two
+        cameras that find marker blobs (black, saturated or noisy frames, a threshold out of
+        range: the camera is named); markers never found (unless allowed); a marker set that
+        cannot be fitted at all (naming a camera that finds no markers when there is one).
     """
     from tqdm import tqdm
 
@@ -152,12 +193,22 @@ def reconstruct(
     cap, rig, ms = open_inputs(capture, rig, markerset, strict=opt.strict)
     if cap.n_frames == 0:
         raise JcorError("the capture holds no frames")
+    # The causes, in order: a rig that cannot triangulate, cameras that see no markers, and
+    # only then the labelling.
+    check_rig_geometry(
+        rig,
+        cap.names,
+        marker_diameter_mm=float(np.max(ms.diameters_mm)),
+        min_spacing_diameters=opt.min_camera_spacing_diameters,
+        max_distance_mm=opt.max_camera_distance_mm,
+    )
     cams = [rig.camera(n) for n in cap.names]
     geo = ViewGeometry.from_cameras(cams)
     log.info("reconstructing %d frames from cameras %s", cap.n_frames, ", ".join(cap.names))
     T, C = cap.n_frames, len(cams)
     frames: list[FramePoints] = []
     n_blobs = dict.fromkeys(cap.names, 0)
+    counts = np.full((C, T), -1)  # blobs per camera and frame; -1: skipped
     empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
     bar = tqdm(
         total=T, desc="triangulate", unit="frame", disable=not opt.progress, leave=False, position=1
@@ -168,6 +219,10 @@ def reconstruct(
         for a in range(start, stop, _MATCH_CHUNK):
             ks = range(a, min(a + _MATCH_CHUNK, stop))
             per = [[empty if blobs[c][k] is None else blobs[c][k] for k in ks] for c in range(C)]
+            for c in range(C):
+                counts[c, list(ks)] = [
+                    -1 if blobs[c][k] is None else len(blobs[c][k][0]) for k in ks
+                ]
             xy = []
             for c, cam in enumerate(cams):
                 lens = [len(p[0]) for p in per[c]]
@@ -190,16 +245,45 @@ def reconstruct(
         _, skipped = detect_capture(cap, rig, opt, on_frames=match_chunk)
     if len(frames) != T:
         raise RuntimeError(f"matched {len(frames)} of {T} frames")  # a bug, not bad input
+    problems = camera_blob_problems(
+        counts,
+        cap.names,
+        len(ms),
+        blank_frac=opt.blank_camera_frac,
+        noise_blobs_per_marker=opt.noise_blobs_per_marker,
+    )
+    grouped: dict[str, list[str]] = {}
+    for n, found in problems.items():
+        what = f"{found}: {_describe_images(cap, cap.names.index(n), counts, opt)}"
+        grouped.setdefault(what, []).append(n)
+    causes = [
+        f"camera{'s' if len(ns) > 1 else ''} {', '.join(ns)} found {what}"
+        for what, ns in grouped.items()
+    ]
+    if C - len(problems) < 2:
+        raise JcorError(
+            "; ".join(causes)
+            + f" (3D positions need two cameras that see the markers; {C - len(problems)} do)"
+        )
+    for cause in causes:
+        log.warning("%s", cause)
     track_opt = opt.track or TrackOptions(gate_mm=_gate_from_markerset(ms))
     tracks = link_tracks(frames, track_opt)
-    lab = label_tracks(
-        tracks,
-        frames,
-        ms,
-        initial=opt.initial_labels,
-        initial_frame=opt.initial_frame,
-        options=opt.label,
-    )
+    try:
+        lab = label_tracks(
+            tracks,
+            frames,
+            ms,
+            initial=opt.initial_labels,
+            initial_frame=opt.initial_frame,
+            options=opt.label,
+        )
+    except LabelError as e:
+        if not causes:
+            raise
+        raise JcorError(
+            f"marker set {ms.name}: no frame could be labelled, likely because " + "; ".join(causes)
+        ) from e
     if lab.never_found and not opt.allow_missing_markers:
         raise JcorError(
             f"marker set {ms.name}: markers never found in {T} frame{'s' if T != 1 else ''}: "

@@ -13,7 +13,7 @@ import numpy as np
 
 from recon.frames import SkippedFrame
 
-__all__ = ["MarkerSummary", "ReconSummary", "summarise"]
+__all__ = ["MarkerSummary", "ReconSummary", "camera_blob_problems", "summarise"]
 
 
 @dataclass(frozen=True)
@@ -136,3 +136,43 @@ def summarise(
         partial_points=lab.partial_points,
         refuted_points=lab.refuted_points,
     )
+
+
+def camera_blob_problems(
+    counts, names, n_markers: int, *, blank_frac: float, noise_blobs_per_marker: float
+) -> dict[str, str]:
+    """Cameras whose blob counts say they do not see markers, each with what was found.
+
+    Parameters
+    ----------
+    counts : (C, T) int
+        Blobs per camera and frame; -1 for a skipped (unreadable) frame, which is not counted.
+    names : sequence (C) of str
+    n_markers : int
+        Markers in the marker set.
+    blank_frac : float
+        A camera with no blob in more than this share of its frames is blank.
+    noise_blobs_per_marker : float
+        A camera with more than this many blobs per marker in every frame sees noise.
+
+    Returns
+    -------
+    dict
+        Camera name -> what it found, e.g. ``"no blob in 12 of 12 frames"``; empty when every
+        camera looks fine.
+    """
+    counts = np.asarray(counts)
+    out = {}
+    for name, row in zip(names, counts, strict=True):
+        row = row[row >= 0]
+        if row.size == 0:
+            continue
+        n_empty = int((row == 0).sum())
+        if n_empty > blank_frac * row.size:
+            out[name] = f"no blob in {n_empty} of {row.size} frames"
+        elif row.min() > noise_blobs_per_marker * n_markers:
+            out[name] = (
+                f"{int(row.min())} or more blobs in every frame (median {int(np.median(row))}) "
+                f"for {n_markers} markers"
+            )
+    return out

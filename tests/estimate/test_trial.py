@@ -211,7 +211,7 @@ def test_finger_markers_in_a_wrong_cycle_are_refused(rng):
 def test_finger_order_of_a_correct_trial_and_of_a_fist(rng):
     from estimate.trial import finger_order
 
-    traj, model, angles, _ = synthetic_trial(rng=rng, noise_mm=0.3)
+    traj, model, *_ = synthetic_trial(rng=rng, noise_mm=0.3)
     result = estimate_trial(traj)
     chain = result.markers_wrist[:, ::-1]
     assert finger_order(chain) == ((0, 1, 2, 3), 1.0)

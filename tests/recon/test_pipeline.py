@@ -240,3 +240,143 @@ def test_one_frame_capture_with_a_marker_absent_is_refused():
     frames = disc_frames(rig, X, ms.diameters_mm)
     with pytest.raises(JcorError, match=r"markers never found in 1 frame: DIP2 "):
         reconstruct(Capture.from_arrays(frames), rig, ms, OPT)
+
+
+def _scaled_rig(rig, factor):
+    from dataclasses import replace
+
+    from calib.rig import Rig
+    from calib.transform import RigidTransform
+
+    return Rig(
+        cameras=tuple(
+            replace(
+                c,
+                cam_from_world=RigidTransform(
+                    c.cam_from_world.rotation, c.cam_from_world.translation * factor
+                ),
+            )
+            for c in rig.cameras
+        )
+    )
+
+
+def test_rig_causes_are_named_before_labelling(scene):
+    from dataclasses import replace
+
+    from calib.rig import Rig
+    from calib.transform import RigidTransform
+
+    rig, ms, _X, frames = scene
+    few = {k: v[:3] for k, v in frames.items()}
+    with pytest.raises(JcorError, match=r"the rig has only one camera \(cam0\)"):
+        reconstruct(
+            Capture.from_arrays({"cam0": few["cam0"]}), Rig(cameras=rig.cameras[:1]), ms, OPT
+        )
+    with pytest.raises(JcorError, match=r"the capture has only one camera of the rig \(cam0\)"):
+        reconstruct(Capture.from_arrays({"cam0": few["cam0"]}), rig, ms, OPT)
+    with pytest.raises(JcorError, match=r"cameras are at most 1\.8 mm apart.*look like metres"):
+        reconstruct(Capture.from_arrays(few), _scaled_rig(rig, 1e-3), ms, OPT)
+    cams = list(rig.cameras)
+    T = cams[1].cam_from_world
+    cams[1] = replace(cams[1], cam_from_world=RigidTransform(T.rotation, np.array([1e308, 0, 0])))
+    with pytest.raises(JcorError, match=r"camera cam1: its translation \(1e\+308, 0, 0\) mm"):
+        reconstruct(Capture.from_arrays(few), Rig(cameras=tuple(cams)), ms, OPT)
+
+
+def _blank(frames, value, names=None):
+    return {
+        k: ([np.full_like(im, value) for im in v] if names is None or k in names else v)
+        for k, v in frames.items()
+    }
+
+
+def test_frames_without_markers_name_the_cameras(scene):
+    rig, ms, _X, frames = scene
+    few = {k: v[:4] for k, v in frames.items()}
+    with pytest.raises(
+        JcorError,
+        match=r"^cameras cam0, cam1, cam2, cam3 found no blob in 4 of 4 frames: the images are "
+        r"uniformly black \(frame 0: grey levels 0–0\).*lens cap.*0 do\)$",
+    ):
+        reconstruct(Capture.from_arrays(_blank(few, 0)), rig, ms, OPT)
+    with pytest.raises(
+        JcorError,
+        match=r"found no blob in 4 of 4 frames: the images are uniformly "
+        r"saturated \(frame 0: grey levels 255–255\): lower the exposure",
+    ):
+        reconstruct(Capture.from_arrays(_blank(few, 255)), rig, ms, OPT)
+    rng = np.random.default_rng(0)
+    noise = {
+        k: [rng.integers(0, 256, im.shape, dtype=np.uint8) for im in v] for k, v in few.items()
+    }
+    with pytest.raises(
+        JcorError,
+        match=r"found no blob in 4 of 4 frames: 50% of the image is "
+        r"bright .*noise",
+    ):
+        reconstruct(Capture.from_arrays(noise), rig, ms, OPT)
+    # three cameras black: one is left, not enough
+    with pytest.raises(JcorError, match=r"^cameras cam1, cam2, cam3 found no blob.*1 do\)$"):
+        reconstruct(Capture.from_arrays(_blank(few, 0, {"cam1", "cam2", "cam3"})), rig, ms, OPT)
+
+
+def test_one_black_camera_is_named_and_the_others_reconstruct(scene, caplog):
+    import logging
+
+    rig, ms, X, frames = scene
+    few = {k: v[:4] for k, v in frames.items()}
+    with caplog.at_level(logging.WARNING, logger="recon"):
+        res = reconstruct(Capture.from_arrays(_blank(few, 0, {"cam2"})), rig, ms, OPT)
+    assert "camera cam2 found no blob in 4 of 4 frames: the images are uniformly black" in (
+        caplog.text
+    )
+    err = np.linalg.norm(res.measured.positions - X[:4], axis=-1)
+    assert np.sqrt(np.nanmean(err**2)) <= 0.05 and res.n_views.max() == 3
+
+
+def test_blob_threshold_out_of_range_is_named(scene):
+    from recon.detect import DetectOptions
+
+    rig, ms, _X, frames = scene
+    few = {k: v[:3] for k, v in frames.items()}
+    opt = ReconOptions(progress=False, workers=1, detect=DetectOptions(threshold=300))
+    with pytest.raises(
+        JcorError,
+        match=r"found no blob in 3 of 3 frames: with the blob threshold 300, above every pixel "
+        r"\(frame 0: grey levels 0–230\): lower --threshold",
+    ):
+        reconstruct(Capture.from_arrays(few), rig, ms, opt)
+
+
+def test_cameras_seeing_far_more_blobs_than_markers_are_named(scene):
+    from synth_render.fixtures.images import disc_image
+
+    rig, ms, _X, frames = scene
+    rng = np.random.default_rng(5)
+    few = {k: v[:3] for k, v in frames.items()}
+    speckle = {
+        k: [disc_image((640, 480), rng.uniform(10, 630, (60, 2)) * [1, 0.75], 2.5, 230) for _ in v]
+        for k, v in few.items()
+    }
+    with pytest.raises(
+        JcorError, match=r"found (\d+) or more blobs in every frame \(median \d+\) for 7 markers"
+    ):
+        reconstruct(Capture.from_arrays(speckle), rig, ms, OPT)
+
+
+def test_camera_blob_problems_rules():
+    from recon.summary import camera_blob_problems
+
+    counts = np.array([[7, 7, 7, 7], [0, 0, 0, 7], [0, 7, 0, 7], [40, 36, 50, -1], [40, 7, 50, 50]])
+    p = camera_blob_problems(
+        counts,
+        ["ok", "blank", "half", "noise", "busy"],
+        7,
+        blank_frac=0.5,
+        noise_blobs_per_marker=5,
+    )
+    assert p == {
+        "blank": "no blob in 3 of 4 frames",
+        "noise": "36 or more blobs in every frame (median 40) for 7 markers",
+    }
