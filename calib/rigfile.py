@@ -47,6 +47,7 @@ from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.transform import RigidTransform
 from jcor.errors import InputFileError, MissingInputError
 from jcor.fileio import atomic_path, read_toml, write_text_atomic
+from jcor.names import check_path_name
 
 log = logging.getLogger(__name__)
 
@@ -95,6 +96,7 @@ def read_rig(path: str | os.PathLike, *, require: Sequence[str] | None = None) -
     if suffix in TOML_SUFFIXES:
         rig = rig_from_dict(read_toml(p, "rig file"), source=str(p))
     elif suffix in FILESTORAGE_SUFFIXES:
+        _check_text_file(p)
         rig = _read_filestorage(p)
     else:
         raise InputFileError(
@@ -224,6 +226,8 @@ def _camera_from_table(table: Mapping, where: str, *, default_name: str) -> Came
     name = table.get("name", default_name)
     if not isinstance(name, str) or not name:
         raise InputFileError(f"{where}.name: must be a non-empty string, got {name!r}")
+    # The name becomes the camera's folder in a capture and coverage_<name>.png in a report.
+    check_path_name(name, f"{where}.name")
     size = need("size")
     if (
         not isinstance(size, Sequence)
@@ -458,6 +462,26 @@ def _node_value(node):
     if node.isSeq():
         return [_node_value(node.at(i)) for i in range(node.size())]
     return node.mat()
+
+
+def _check_text_file(path: Path) -> None:
+    """Refuse a binary or non-UTF-8 file before OpenCV parses it (it may crash or print junk)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputFileError(f"{path}: cannot be read ({exc.strerror})") from None
+    why = None
+    if b"\x00" in data:
+        why = "a binary file"
+    else:
+        try:
+            data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            why = f"not UTF-8 text (byte {exc.start + 1})"
+    if why is not None:
+        raise InputFileError(
+            f"{path}: {why}; a rig file is UTF-8 text: TOML, or OpenCV YAML, JSON or XML"
+        )
 
 
 def _read_filestorage(path: Path) -> Rig:

@@ -12,6 +12,7 @@ from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.rigfile import read_rig, rig_from_toml, rig_to_toml, write_rig
 from calib.transform import RigidTransform
 from jcor.errors import InputFileError
+from jcor.names import path_name_problem
 
 ANIPOSE = """\
 [cam_0]
@@ -180,11 +181,11 @@ def test_malformed_yaml(tmp_path):
     seed=st.integers(0, 2**32 - 1),
     name=st.text(
         alphabet=st.characters(blacklist_categories=("Cs", "Cc")), min_size=1, max_size=12
-    ),
+    ).filter(lambda n: path_name_problem(n) is None),  # a name that can name a folder
     scale=st.floats(1e-3, 1e4),
 )
 def test_round_trip_property(seed, name, scale):
-    """Any rig (random poses, odd names, tiny or huge numbers) reads back bit for bit."""
+    """Any rig (random poses, unusual names, tiny or huge numbers) reads back bit for bit."""
     rng = np.random.default_rng(seed)
     K = np.array(
         [
