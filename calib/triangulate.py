@@ -28,6 +28,7 @@ __all__ = [
     "reprojection_errors_px",
     "triangulate",
     "triangulate_dlt",
+    "triangulate_midpoint",
     "triangulate_pixels",
 ]
 
@@ -362,3 +363,40 @@ def triangulate_pixels(cameras: Sequence, pixels, *, refine: bool = False) -> np
     px = check_shape("pixels", pixels, (len(cams), None, 2))
     xy = np.stack([cam.undistort(px[c]) for c, cam in enumerate(cams)])
     return triangulate(ViewGeometry.from_cameras(cams), xy, refine=refine).points
+
+
+def triangulate_midpoint(center_a, dir_a, center_b, dir_b) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoints of the closest approach of K pairs of rays from two cameras.
+
+    The cheap two-view triangulation that seeds the multi-view matching; :func:`triangulate`
+    refines what survives.
+
+    Parameters
+    ----------
+    center_a, center_b : (3,) float
+        Optical centres, mm.
+    dir_a, dir_b : (K, 3) float
+        Ray directions in the world (any length).
+
+    Returns
+    -------
+    points : (K, 3) float
+        mm; meaningful only where ``in_front``.
+    in_front : (K,) bool
+        The rays are not parallel and the point lies in front of both cameras.
+    """
+    ca = check_shape("center_a", center_a, (3,))
+    cb = check_shape("center_b", center_b, (3,))
+    da = check_shape("dir_a", dir_a, ("K", 3))
+    db = check_shape("dir_b", dir_b, ("K", 3))
+    w0 = ca - cb
+    aa, bb, cc = (da * da).sum(1), (da * db).sum(1), (db * db).sum(1)
+    e, g = da @ w0, db @ w0
+    den = aa * cc - bb * bb
+    ok = den > 1e-12 * aa * cc
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sa = (bb * g - cc * e) / den
+        sb = (aa * g - bb * e) / den
+        ok &= (sa > 0) & (sb > 0)
+        points = 0.5 * (ca + sa[:, None] * da + cb + sb[:, None] * db)
+    return points, ok

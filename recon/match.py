@@ -24,7 +24,12 @@ from itertools import pairwise
 
 import numpy as np
 
-from calib.triangulate import ViewGeometry, refine_points, triangulate_dlt
+from calib.triangulate import (
+    ViewGeometry,
+    refine_points,
+    triangulate_dlt,
+    triangulate_midpoint,
+)
 from jcor.shapes import check_shape
 
 __all__ = ["FramePoints", "MatchOptions", "epipolar_distance_px", "match_frames", "match_points"]
@@ -284,23 +289,10 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
             xj = b[tt, bj]
             di = xi @ R[i, :2] + R[i, 2]  # R^T [x, 1], row-wise
             dj = xj @ R[j, :2] + R[j, 2]
-            w0 = geometry.centers[i] - geometry.centers[j]
-            aa, bb, cc = (di * di).sum(1), (di * dj).sum(1), (dj * dj).sum(1)
-            e, g = di @ w0, dj @ w0
-            den = aa * cc - bb * bb
-            ok = den > 1e-12 * aa * cc
-            with np.errstate(divide="ignore", invalid="ignore"):
-                si = (bb * g - cc * e) / den
-                sj = (aa * g - bb * e) / den
-            ok &= (si > 0) & (sj > 0)  # in front of both cameras
+            X, ok = triangulate_midpoint(geometry.centers[i], di, geometry.centers[j], dj)
             if not ok.any():
                 continue
-            X = 0.5 * (
-                geometry.centers[i]
-                + si[ok, None] * di[ok]
-                + geometry.centers[j]
-                + sj[ok, None] * dj[ok]
-            )
+            X = X[ok]
             h = np.full((int(ok.sum()), C), -1, dtype=np.int64)
             h[:, i], h[:, j] = ai[ok], bj[ok]
             hyp_t.append(tt[ok])

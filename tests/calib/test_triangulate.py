@@ -167,3 +167,22 @@ def test_pixels_project_triangulate_round_trip(rng):
     one = np.full((4, 1, 2), np.nan)
     one[0, 0] = [600.0, 500.0]
     assert np.isnan(triangulate_pixels(cams, one)).all()
+
+
+def test_midpoint_of_two_rays(rng):
+    from calib.triangulate import triangulate_midpoint
+
+    ca, cb = np.array([0.0, 0.0, 0.0]), np.array([500.0, 0.0, 0.0])
+    X = rng.uniform(-200, 200, size=(50, 3)) + np.array([250.0, 0.0, 1000.0])
+    points, ok = triangulate_midpoint(ca, 3.0 * (X - ca), cb, X - cb)
+    assert points.shape == (50, 3) and ok.all()
+    np.testing.assert_allclose(points, X, atol=1e-9)
+    # skew rays: the midpoint of their common perpendicular, (0, 0, 1000)-(0, 10, 1000)
+    up, left = np.array([[0.0, 0.0, 1.0]]), np.array([[-1.0, 0.0, 0.0]])
+    p, ok = triangulate_midpoint(ca, up, np.array([500.0, 10.0, 1000.0]), left)
+    assert ok.all()
+    np.testing.assert_allclose(p[0], [0.0, 5.0, 1000.0], atol=1e-9)
+    _, ok = triangulate_midpoint(ca, -(X - ca), cb, -(X - cb))
+    assert not ok.any()  # both points behind the cameras
+    _, ok = triangulate_midpoint(ca, np.array([[0.0, 0.0, 1.0]]), cb, np.array([[0.0, 0.0, 2.0]]))
+    assert not ok.any()  # parallel rays
