@@ -445,7 +445,7 @@ def _write_filestorage(path: Path, rig: Rig) -> None:
             fs.release()
 
 
-def _node_value(node):
+def _node_value(node, where: str):
     import cv2
 
     t = node.type()
@@ -457,11 +457,49 @@ def _node_value(node):
         return node.real()
     if node.isMap():
         if node.getNode("dt").isNone() and node.getNode("data").isNone():
-            return {k: _node_value(node.getNode(k)) for k in node.keys()}
-        return node.mat()
+            return {k: _node_value(node.getNode(k), f"{where}.{k}") for k in node.keys()}
+        return _node_matrix(node, where)
     if node.isSeq():
-        return [_node_value(node.at(i)) for i in range(node.size())]
-    return node.mat()
+        return [_node_value(node.at(i), f"{where}[{i}]") for i in range(node.size())]
+    raise InputFileError(f"{where}: an empty value")
+
+
+_MATRIX_DT = re.compile(r"^([1-4]?)[ucwsifd]$")
+
+
+def _node_matrix(node, where: str) -> np.ndarray:
+    """An ``!!opencv-matrix`` node as an array, checked before any element is read.
+
+    OpenCV's own ``FileNode.mat()`` corrupts memory on a matrix node whose ``rows``, ``cols``
+    or ``data`` disagree, so the node is read here, one checked element at a time.
+    """
+    import cv2
+
+    shape = []
+    for key in ("rows", "cols"):
+        sub = node.getNode(key)
+        if sub.type() != cv2.FileNode_INT or sub.real() < 0:
+            raise InputFileError(f"{where}: a matrix needs {key}: a whole number >= 0")
+        shape.append(int(sub.real()))
+    dt = node.getNode("dt")
+    match = _MATRIX_DT.match(dt.string()) if dt.type() == cv2.FileNode_STRING else None
+    if match is None:
+        raise InputFileError(f"{where}: a matrix needs dt: a type such as d, f or i")
+    channels = int(match.group(1) or 1)
+    data = node.getNode("data")
+    n = shape[0] * shape[1] * channels
+    if not data.isSeq() or data.size() != n:
+        raise InputFileError(
+            f"{where}: a {shape[0]}x{shape[1]} matrix needs data: a list of {n} numbers"
+        )
+    values = []
+    for i in range(n):
+        item = data.at(i)
+        if item.type() not in (cv2.FileNode_INT, cv2.FileNode_REAL):
+            raise InputFileError(f"{where}: data item {i + 1} is not a number")
+        values.append(item.real())
+    array = np.array(values, dtype=np.float64).reshape(*shape, channels)
+    return array[..., 0] if channels == 1 else array
 
 
 def _check_text_file(path: Path) -> None:
@@ -503,7 +541,7 @@ def _read_filestorage(path: Path) -> Rig:
             node = root.getNode(key)
             if not node.isMap():
                 raise InputFileError(f"{path}: [{key}] must be a map")
-            table = {k: _node_value(node.getNode(k)) for k in node.keys()}
+            table = {k: _node_value(node.getNode(k), f"{path}: {key}.{k}") for k in node.keys()}
             if "size" in table:
                 table["size"] = [int(v) for v in np.asarray(table["size"]).ravel()]
             for k in ("distortions", "rotation", "translation"):
@@ -511,10 +549,13 @@ def _read_filestorage(path: Path) -> Rig:
                     table[k] = table[k].ravel()
             cameras.append(_camera_from_table(table, f"{path}: [{key}]", default_name=key))
         meta_node = root.getNode("metadata")
-        meta = {} if meta_node.isNone() else _node_value(meta_node)
+        meta = {} if meta_node.isNone() else _node_value(meta_node, f"{path}: metadata")
         if not isinstance(meta, Mapping):
             raise InputFileError(f"{path}: metadata must be a map")
         metadata = _metadata_from_table(meta, f"{path}: [metadata]")
+    except (cv2.error, UnicodeDecodeError) as exc:  # a node of the wrong kind, or not UTF-8
+        message = " ".join(str(exc).split())
+        raise InputFileError(f"{path}: not a readable rig file ({message})") from None
     finally:
         fs.release()
     try:

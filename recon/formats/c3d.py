@@ -19,6 +19,7 @@ import numpy as np
 
 from jcor.errors import InputFileError
 from jcor.fileio import atomic_path
+from recon.formats.c3d_structure import check_c3d_structure
 from recon.formats.reading import existing_file, make_trajectory
 from recon.formats.units import mm_per_unit
 from recon.trajectory import Trajectory
@@ -48,42 +49,6 @@ def _labels(point_params: dict, n_points: int) -> list[str]:
     return [label.strip() for label in labels[:n_points]]
 
 
-def _announced_frames(path: pathlib.Path) -> int | None:
-    """Check the raw C3D header and return the frame count it announces (None: unknown).
-
-    ezc3d quietly shortens a file truncated inside the frame data to the frames it could read
-    (and rewrites its header to match), and can hang on one truncated inside the parameter
-    section, so both are checked here first. Words 4 and 5 of the header hold the first and
-    last frame and word 9 the first block of frame data, in the byte order of the processor
-    type stored in the parameter section (84 Intel, 85 DEC, 86 MIPS).
-
-    Raises
-    ------
-    InputFileError
-        When the file is not a C3D file or ends before its frame data starts.
-    """
-    size = path.stat().st_size
-    with path.open("rb") as f:
-        header = f.read(512)
-        if len(header) < 512 or header[1] != 0x50:
-            raise InputFileError(
-                f"{path}: not a C3D file (its first 512 bytes are not a C3D header)"
-            )
-        f.seek(max(header[0] - 1, 0) * 512 + 3)
-        processor = f.read(1)
-    order = ">" if processor == bytes([86]) else "<"
-    words = np.frombuffer(header[:18], dtype=f"{order}u2")  # header words 1..9
-    first, last, data_start = words[3], words[4], words[8]
-    if size < (int(data_start) - 1) * 512 or not processor:
-        raise InputFileError(
-            f"{path}: truncated: the file ends at byte {size}, before its frame data (which "
-            f"starts at byte {(int(data_start) - 1) * 512})"
-        )
-    if last == 0xFFFF:  # long files keep the true count in TRIAL:ACTUAL_END_FIELD
-        return None
-    return int(last) - int(first) + 1
-
-
 def read_c3d(
     path: str | pathlib.Path,
     *,
@@ -106,7 +71,7 @@ def read_c3d(
         Requested markers absent from the file.
     """
     path = existing_file(path)
-    expected_frames = _announced_frames(path)
+    expected_frames = check_c3d_structure(path).n_frames
     ezc3d = _ezc3d()
     try:
         c3d = ezc3d.c3d(str(path), extract_forceplat_data=False)
@@ -123,6 +88,11 @@ def read_c3d(
         )
     if n_points == 0:
         raise InputFileError(f"{path}: the C3D file holds no 3D points")
+    labels = _labels(point_params, n_points)
+    if len(labels) != n_points:
+        raise InputFileError(
+            f"{path}: POINT:LABELS names {len(labels)} points but the file holds {n_points}"
+        )
     rate_hz = float(header["frame_rate"])
     if "RATE" in point_params and len(point_params["RATE"]["value"]):
         rate_hz = float(point_params["RATE"]["value"][0])
@@ -145,7 +115,7 @@ def read_c3d(
     n_cameras = masks.sum(axis=0).T.astype(np.int64) if masks.any() else None
     return make_trajectory(
         path,
-        _labels(point_params, n_points),
+        labels,
         positions,
         rate_hz=rate_hz,
         first_frame=int(header["first_frame"]) + 1,

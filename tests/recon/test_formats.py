@@ -376,7 +376,7 @@ def test_c3d_truncated(tmp_path, rng):
     path.write_bytes(data[: len(data) // 2])
     with pytest.raises(
         InputFileError,
-        match=r"t.c3d: truncated: the header announces 2000 frames but \d+ were read",
+        match=r"t.c3d: truncated: the header announces 2000 frames but the file holds only \d+ ",
     ):
         read_trajectory(path)
     path.write_bytes(data[:700])  # inside the parameter section (ezc3d alone would hang)
