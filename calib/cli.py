@@ -185,8 +185,13 @@ def _outputs(args: argparse.Namespace):
     def spec_file(spec):  # a wand given by name is a built-in one, not a path
         return spec if spec and Path(spec).suffix == ".toml" else None
 
-    inputs = [args.capture, args.intrinsics, spec_file(args.wand), args.origin_capture,
-              spec_file(args.origin_target)]
+    inputs = [
+        args.capture,
+        args.intrinsics,
+        spec_file(args.wand),
+        args.origin_capture,
+        spec_file(args.origin_target),
+    ]
     outputs = OutputSet("jcor calibrate", inputs=inputs)
     outputs.file("-o", Path(args.output), suffixes=TOML_SUFFIXES + FILESTORAGE_SUFFIXES)
     if args.report:

@@ -174,9 +174,7 @@ def _outputs(args: argparse.Namespace):
     from recon.output import summary_path
 
     markers = None if args.markers in (None, *BUILTIN_SETS) else args.markers
-    outputs = OutputSet(
-        "jcor reconstruct", inputs=[args.capture, args.rig, markers, args.labels]
-    )
+    outputs = OutputSet("jcor reconstruct", inputs=[args.capture, args.rig, markers, args.labels])
     for p in args.output:
         outputs.file("-o", Path(p), suffixes=SUFFIXES)
     outputs.file("-o", summary_path(args.output[0]))
