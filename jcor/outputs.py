@@ -86,8 +86,10 @@ def hint(exc: OSError) -> str:
 def write_error(target: Path, exc: OSError) -> OutputError:
     """``exc`` while writing ``target`` as one clear message."""
     what = exc.strerror or str(exc)
-    return OutputError(f"{target}: cannot be written ({what}); {hint(exc)}; the previous file, "
-                       "if any, is unchanged")
+    return OutputError(
+        f"{target}: cannot be written ({what}); {hint(exc)}; the previous file, "
+        "if any, is unchanged"
+    )
 
 
 def current() -> OutputSet | None:
@@ -208,8 +210,10 @@ def verify(tmp: Path, target: Path, expected_size: int | None = None) -> None:
     """
     size = tmp.stat().st_size
     if expected_size is not None and size != expected_size:
-        raise OutputError(f"{target}: only {size} of {expected_size} bytes could be written; "
-                          "check the free disk space and run again")
+        raise OutputError(
+            f"{target}: only {size} of {expected_size} bytes could be written; "
+            "check the free disk space and run again"
+        )
     if size == 0 and expected_size != 0:
         raise OutputError(f"{target}: the writer produced an empty file; nothing was replaced")
     if target.suffix.lower() == ".c3d":
@@ -232,8 +236,10 @@ def _check_c3d(tmp: Path, target: Path, size: int) -> None:
         elif data_block < 2 or size < (data_block - 1) * 512:
             bad = "its data section is cut short"
     if bad:
-        raise OutputError(f"{target}: the written C3D file is incomplete ({bad}); check the free "
-                          "disk space and run again; nothing was replaced")
+        raise OutputError(
+            f"{target}: the written C3D file is incomplete ({bad}); check the free "
+            "disk space and run again; nothing was replaced"
+        )
 
 
 # ---------------------------------------------------------------------------------------
@@ -270,8 +276,10 @@ def _check_parent(option: str, path: Path) -> None:
     if not anc.is_dir():
         raise JcorError(f"{option} {path}: {anc} is a file, not a folder; choose another path")
     if not os.access(anc, os.W_OK | os.X_OK):
-        raise JcorError(f"{option} {path}: the folder {anc} is not writable; check its "
-                        "permissions or choose another path")
+        raise JcorError(
+            f"{option} {path}: the folder {anc} is not writable; check its "
+            "permissions or choose another path"
+        )
 
 
 class OutputSet:
@@ -316,8 +324,14 @@ class OutputSet:
         self._folders.append((option, p))
         return p
 
-    def folder(self, option: str, path: str | os.PathLike, *, overwrite: bool = False,
-               own: Sequence[str] = ()) -> Path:
+    def folder(
+        self,
+        option: str,
+        path: str | os.PathLike,
+        *,
+        overwrite: bool = False,
+        own: Sequence[str] = (),
+    ) -> Path:
         """Declare a folder the run creates or replaces as a whole; returns the temporary
         sibling folder to build it in (swapped in at the end).
 
@@ -325,15 +339,18 @@ class OutputSet:
         marker file naming one of the commands in ``own``.
         """
         p = _resolve(Path(path))  # '.' and 'out/' have a name once resolved
-        self._replace.append((option, p, p.with_name(f".{p.name}{TMP_TAG}{os.getpid()}"),
-                              overwrite, tuple(own)))
+        self._replace.append(
+            (option, p, p.with_name(f".{p.name}{TMP_TAG}{os.getpid()}"), overwrite, tuple(own))
+        )
         return self._replace[-1][2]
 
     def _all(self) -> list[tuple[str, Path, str]]:
         # folders first, so that a folder that cannot be one is named before its files
-        return ([(o, p, "folder") for o, p in self._folders]
-                + [(o, p, "whole") for o, p, *_ in self._replace]
-                + [(o, p, "file") for o, p, _ in self._files])
+        return (
+            [(o, p, "folder") for o, p in self._folders]
+            + [(o, p, "whole") for o, p, *_ in self._replace]
+            + [(o, p, "file") for o, p, _ in self._files]
+        )
 
     # checking ---------------------------------------------------------------------------
 
@@ -343,19 +360,27 @@ class OutputSet:
         for option, p, kind in self._all():
             r = _resolve(p)
             if r in seen and not (kind == "folder" and seen[r].endswith(" folder")):
-                raise JcorError(f"{option} {p}: the same path is given twice as an output "
-                                f"({seen[r].split(' ')[0]}); give each output its own path")
+                raise JcorError(
+                    f"{option} {p}: the same path is given twice as an output "
+                    f"({seen[r].split(' ')[0]}); give each output its own path"
+                )
             seen.setdefault(r, f"{option} {kind}")
             for inp in self.inputs:
                 if _same(p, inp):
-                    raise JcorError(f"{option} {p}: is an input of this run; writing it would "
-                                    "replace the input, choose another output path")
+                    raise JcorError(
+                        f"{option} {p}: is an input of this run; writing it would "
+                        "replace the input, choose another output path"
+                    )
                 if inp.is_dir() and _inside(p, inp):
-                    raise JcorError(f"{option} {p}: lies inside the input folder {inp}, where "
-                                    "it would be read as input; choose a path outside it")
+                    raise JcorError(
+                        f"{option} {p}: lies inside the input folder {inp}, where "
+                        "it would be read as input; choose a path outside it"
+                    )
                 if kind == "whole" and _inside(inp, p):
-                    raise JcorError(f"{option} {p}: holds the input {inp}, which replacing "
-                                    "the folder would delete; choose another output folder")
+                    raise JcorError(
+                        f"{option} {p}: holds the input {inp}, which replacing "
+                        "the folder would delete; choose another output folder"
+                    )
             if kind == "file":
                 if p.is_dir():
                     raise JcorError(f"{option} {p}: is a folder; give a file name")
@@ -364,8 +389,10 @@ class OutputSet:
             _check_parent(option, p)
         for option, p, suffixes in self._files:
             if suffixes and p.suffix.lower() not in suffixes:
-                raise JcorError(f"{option} {p}: unknown file type {p.suffix or '(none)'!r}; "
-                                f"use {', '.join(suffixes)}")
+                raise JcorError(
+                    f"{option} {p}: unknown file type {p.suffix or '(none)'!r}; "
+                    f"use {', '.join(suffixes)}"
+                )
         for option, p, _work, overwrite, own in self._replace:
             if overwrite or not p.is_dir() or not any(p.iterdir()):
                 continue
@@ -453,16 +480,21 @@ class OutputSet:
         """Rename every staged file and swap every built folder into place, together."""
         blocked = _block_signals()
         try:
-            for _o, p, work, *_ in self._replace:
+            for _o, _p, work, *_ in self._replace:
                 (work / MARKER).write_text(f"written by {self.command}\n", encoding="utf-8")
-            for tmp, target in self._staged:
+            for tmp, _target in self._staged:
                 os.chmod(tmp, 0o666 & ~_umask())
             self._rename_staged()
             for _o, p, work, *_ in self._replace:
                 old = p.with_name(f".{p.name}{OLD_TAG}{os.getpid()}")
                 if p.is_dir():
                     os.replace(p, old)
-                os.replace(work, p)
+                try:
+                    os.replace(work, p)
+                except OSError as exc:
+                    if old.exists():
+                        os.replace(old, p)
+                    raise write_error(p, exc) from exc
                 _fsync_dir(p.parent)
                 self.written.append(p)
                 if old.exists():
@@ -538,8 +570,10 @@ class OutputSet:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 os.close(fd)
-                raise JcorError(f"{first}: another jcor run is writing this output now; wait "
-                                "for it to finish or choose another output path") from None
+                raise JcorError(
+                    f"{first}: another jcor run is writing this output now; wait "
+                    "for it to finish or choose another output path"
+                ) from None
             try:
                 same = os.stat(lock).st_ino == os.fstat(fd).st_ino
             except FileNotFoundError:
@@ -569,8 +603,7 @@ class OutputSet:
             self._handlers[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_term)
             if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
                 return
-            self._handlers[signal.SIGINT] = signal.signal(signal.SIGINT,
-                                                          signal.default_int_handler)
+            self._handlers[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def _restore_handlers(self) -> None:
         for sig, h in self._handlers.items():
@@ -594,4 +627,3 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
-

@@ -93,9 +93,7 @@ def test_an_unwritable_parent_is_refused(tmp_path):
         d.chmod(0o755)
 
 
-def test_disk_full_names_the_file_keeps_the_old_one_and_leaves_no_temporary(
-    tmp_path, monkeypatch
-):
+def test_disk_full_names_the_file_keeps_the_old_one_and_leaves_no_temporary(tmp_path, monkeypatch):
     target = tmp_path / "r.json"
     target.write_text("old")
 
@@ -105,7 +103,8 @@ def test_disk_full_names_the_file_keeps_the_old_one_and_leaves_no_temporary(
     monkeypatch.setattr(os, "write", full)
     with pytest.raises(OutputError, match=r"r.json: cannot be written \(No space left on dev"):
         write_json(target, {"a": 1})
-    assert "free some disk space" in str(pytest.raises(OutputError, write_json, target, {}).value)
+    with pytest.raises(OutputError, match="free some disk space and run again"):
+        write_text_atomic(target, "new")
     monkeypatch.undo()
     assert target.read_text() == "old"
     assert leftovers(tmp_path) == []
@@ -182,8 +181,12 @@ def test_a_failed_rename_puts_back_the_ones_already_done(tmp_path, monkeypatch):
 
 
 def test_stale_temporaries_of_a_dead_run_are_removed(tmp_path):
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True, check=True)
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     pid = int(dead.stdout)
     target = tmp_path / "t.c3d"
     stale = tmp_path / f".t.c3d.jcor-tmp-{pid}-3.c3d"
@@ -230,8 +233,13 @@ def test_a_lock_held_by_another_process_is_refused(tmp_path):
             print("holding", flush=True)
             sys.stdin.readline()
     """)
-    holder = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", script],
+        cwd=ROOT,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "holding"
         outputs = OutputSet("jcor reconstruct")
@@ -257,8 +265,9 @@ def test_sigterm_removes_the_temporaries_and_keeps_the_old_files(tmp_path):
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(30)
     """)
-    run = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
-                         text=True, timeout=60)
+    run = subprocess.run(
+        [sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
     assert run.returncode != 0 and "Terminated" in run.stderr
     assert a.read_text() == "old a" and not b.exists()
     assert leftovers(tmp_path) == []
@@ -303,8 +312,11 @@ def test_validate_and_demo_replace_only_their_own_previous_output(tmp_path):
         outputs.check()
     outputs = OutputSet("jcor demo")
     outputs.folder("-o", foreign, own=("validate", "demo"))
-    with pytest.raises(JcorError, match=r"foreign: the folder is not empty and is not a "
-                       r"previous output of jcor validate/demo; choose a new folder"):
+    with pytest.raises(
+        JcorError,
+        match=r"foreign: the folder is not empty and is not a "
+        r"previous output of jcor validate/demo; choose a new folder",
+    ):
         outputs.check()
 
 
