@@ -154,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
         allow_missing_markers=args.allow_missing_markers,
         initial_labels=initial,
         initial_frame=frame,
+        initial_labels_source=None if args.labels is None else f"labels file {args.labels}",
     )
     with outputs:
         result = reconstruct(args.capture, args.rig, _markerset(args.markers), options)

@@ -59,6 +59,9 @@ class ReconOptions:
         A user-labelled frame (marker -> position mm) at ``initial_frame``; overrides the
         automatic first-frame fit.
     initial_frame : int
+        The frame (≥ 0) that ``initial_labels`` label; it must lie within the capture.
+    initial_labels_source : str or None
+        Where ``initial_labels`` came from (``"labels file l.toml"``), for the messages.
     min_camera_spacing_diameters : float
         The widest spacing of the capture's cameras must be at least this many times the
         largest marker's diameter (10 × 10 mm = 100 mm); a rig in metres labelled mm has its
@@ -89,6 +92,7 @@ class ReconOptions:
     allow_missing_markers: bool = False
     initial_labels: Mapping[str, Sequence[float]] | None = None
     initial_frame: int = field(default=0, metadata={"range": at_least(0)})
+    initial_labels_source: str | None = None
     min_camera_spacing_diameters: float = field(default=10.0, metadata={"range": POSITIVE})
     max_camera_distance_mm: float = field(default=1e5, metadata={"range": POSITIVE})
     blank_camera_frac: float = field(default=0.5, metadata={"range": between(0.0, 1.0)})

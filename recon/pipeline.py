@@ -193,6 +193,13 @@ def reconstruct(
     cap, rig, ms = open_inputs(capture, rig, markerset, strict=opt.strict)
     if cap.n_frames == 0:
         raise JcorError("the capture holds no frames")
+    if opt.initial_labels is not None and opt.initial_frame >= cap.n_frames:
+        where = opt.initial_labels_source or "initial_labels"
+        raise JcorError(
+            f"{where}: frame = {opt.initial_frame} is beyond the capture, which holds "
+            f"{cap.n_frames} frame{'s' if cap.n_frames != 1 else ''} (0 to {cap.n_frames - 1}); "
+            "label a frame within it"
+        )
     # The causes, in order: a rig that cannot triangulate, cameras that see no markers, and
     # only then the labelling.
     check_rig_geometry(
