@@ -117,7 +117,7 @@ def fit_similarities(
     """
     if scale_range is not None:
         if not with_scale:
-            raise ValueError("fit_similarity: scale_range needs with_scale=True")
+            raise ValueError("fit_similarities: scale_range needs with_scale=True")
         lo, hi = scale_range
         if not 0 < lo <= hi:
             raise ValueError(f"scale_range: need 0 < lo ≤ hi, got {scale_range}")
@@ -127,7 +127,7 @@ def fit_similarities(
         raise ValueError(f"dst: expected shape {a.shape} like src, got {b.shape}")
     n = a.shape[1]
     if n < 2:
-        raise ValueError(f"fit_similarity: needs at least 2 finite point pairs, got {n}")
+        raise ValueError(f"fit_similarities: needs at least 2 point pairs, got {n}")
     if not (np.isfinite(a).all() and np.isfinite(b).all()):
         raise ValueError("fit_similarities: src and dst must be finite (drop NaN rows first)")
     ma, mb = a.mean(axis=1), b.mean(axis=1)

@@ -5,7 +5,9 @@ what they all share and depends on nothing of theirs:
 
 - :mod:`jcor.cli`: the ``jcor`` console command, a thin dispatcher to the subcommands;
 - :mod:`jcor.shapes`: the one array-shape checker;
-- :mod:`jcor.fileio`: atomic writes (temporary file, then rename);
+- :mod:`jcor.fileio`: atomic writes (temporary file, then rename), the one TOML reader
+  (:func:`~jcor.fileio.read_toml`) and the one strict JSON writer (:func:`~jcor.fileio.write_json`);
+- :mod:`jcor.options`: command-line arguments derived from the options dataclasses;
 - :mod:`jcor.errors`: :class:`JcorError`, the error a user sees as a message, not a traceback.
 
 Shape glossary (used in every docstring of the project)::

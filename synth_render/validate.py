@@ -33,15 +33,8 @@ from jcor.errors import JcorError
 from jcor.options import at_least, check_ranges
 from recon.detect import CentroidFit
 from synth_render.scene import CaptureSpec, Scene
-from synth_render.truth_compare import (
-    CameraError,
-    MarkerError,
-    RigAlignment,
-    align_rigs,
-    calibration_errors,
-    centre_errors,
-    marker_errors,
-)
+from calib.compare import CameraError, RigAlignment, align_rigs, calibration_errors
+from synth_render.truth_compare import MarkerError, centre_errors, marker_errors
 
 log = logging.getLogger(__name__)
 
@@ -211,7 +204,8 @@ def run_validation(
     from recon.detect import DetectOptions
     from recon.formats import read_trajectory, write_trajectory
     from recon.markerset import builtin_markerset
-    from recon.pipeline import ReconOptions, reconstruct
+    from recon.options import ReconOptions
+    from recon.pipeline import reconstruct
     from synth_render.capture import render_capture
 
     opts = options or ValidationOptions()
