@@ -27,13 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
+from calib.compare import CameraError, RigAlignment, align_rigs, calibration_errors
 from calib.rig import Rig
 from estimate.link_models import LinkModel
 from jcor.errors import JcorError
 from jcor.options import at_least, check_ranges
 from recon.detect import CentroidFit
 from synth_render.scene import CaptureSpec, Scene
-from calib.compare import CameraError, RigAlignment, align_rigs, calibration_errors
 from synth_render.truth_compare import MarkerError, centre_errors, marker_errors
 
 log = logging.getLogger(__name__)
