@@ -7,6 +7,8 @@ read through OpenCV. Cameras are synchronized by frame index.
 
 Frames are read lazily. A frame that cannot be decoded is skipped and recorded as a
 :class:`SkippedFrame` (camera, frame, file, reason); the other cameras' frames are still used.
+So is a JPEG without its end-of-image marker or a PNG without its IEND chunk (a file cut short
+in copying): OpenCV decodes such a file only in part, filling the rest with grey.
 When the cameras hold different numbers of frames, the common range is used (with a warning)
 or, with ``strict=True``, it is an error.
 
@@ -26,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from jcor.errors import InputFileError, JcorError
+from jcor.names import check_path_name
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +65,32 @@ class SkippedFrame:
     def __str__(self) -> str:
         where = f" ({self.path})" if self.path is not None else ""
         return f"camera {self.camera}, frame {self.frame}{where}: {self.reason}"
+
+
+_TAIL_BYTES = 4096
+
+
+def truncation(path: Path) -> str | None:
+    """Why the image file ``path`` is cut short, or None when its end is there.
+
+    A JPEG must end with its end-of-image marker (FF D9), a PNG with its IEND chunk (trailing
+    zero padding is allowed). Other formats, and files that are neither, are not checked.
+    """
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+            size = f.seek(0, os.SEEK_END)
+            f.seek(max(0, size - _TAIL_BYTES))
+            tail = f.read().rstrip(b"\x00")
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    if head.startswith(b"\xff\xd8"):
+        if not tail.endswith(b"\xff\xd9"):
+            return "truncated JPEG (no end-of-image marker): copy the file again"
+    elif head.startswith(b"\x89PNG\r\n\x1a\n"):
+        if not tail.endswith(b"IEND\xaeB`\x82"):
+            return "truncated PNG (no IEND chunk): copy the file again"
+    return None
 
 
 def _natural_key(name: str):
@@ -105,6 +134,10 @@ class CameraStream:
 
             for k in range(start, stop):
                 path = self.files[k]
+                why = truncation(path)  # before decoding: OpenCV decodes a cut file in part
+                if why is not None:
+                    yield k, None, SkippedFrame(self.name, k, path, why)
+                    continue
                 img = None
                 try:
                     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
@@ -227,10 +260,14 @@ def open_capture(
     Raises
     ------
     InputFileError
-        When the folder is missing, a camera has neither a folder nor a video, a folder holds
+        When a camera name is not one plain file name (see :func:`jcor.names.check_path_name`:
+        a name like ``x/../../elsewhere`` would read frames outside the capture), the folder is
+        missing, a camera has neither a folder nor a video, a folder holds
         no images, or a video cannot be opened. The message names the camera and the path.
     """
     base = Path(root)
+    for name in camera_names:  # each names a folder or video inside the capture, never outside
+        check_path_name(name, "camera name", f"capture {base}")
     if not base.is_dir():
         raise InputFileError(f"capture folder {base} does not exist or is not a folder")
     entries = {p.name: p for p in base.iterdir()}
