@@ -294,9 +294,9 @@ def reconstruct(
     if lab.never_found and not opt.allow_missing_markers:
         raise JcorError(
             f"marker set {ms.name}: markers never found in {T} frame{'s' if T != 1 else ''}: "
-            f"{', '.join(lab.never_found)} (not seen, or seen by two cameras at most and left "
-            "out as likely ghosts); check the marker set and the camera views, or allow missing "
-            "markers (--allow-missing-markers)"
+            f"{', '.join(lab.never_found)} (not seen, or every sample left out: seen by two "
+            "cameras only, partly hidden or implausible); check the marker set and what the "
+            "cameras see, or allow missing markers (--allow-missing-markers)"
         )
     rate = opt.rate_hz or capture_rate_hz(cap) or 120.0
     measured = Trajectory(
