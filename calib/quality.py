@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from jcor.fileio import write_bytes_atomic, write_json, write_text_atomic
+from jcor.names import check_path_name
 from jcor.shapes import check_shape
 
 log = logging.getLogger(__name__)
@@ -221,6 +222,8 @@ def write_report(
     import cv2
 
     d = Path(directory)  # created by the atomic writes (and removed again if the run fails)
+    for cam in report.cameras:  # rig files refuse such names; this keeps the PNGs inside d
+        check_path_name(cam.name, "camera name", f"report folder {d}")
     obs = np.asarray(observations, dtype=np.float64)
     out = [
         write_text_atomic(d / "report.txt", report.to_text() + "\n"),

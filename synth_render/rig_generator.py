@@ -15,6 +15,7 @@ import numpy as np
 from calib.camera import Camera, DistortionModel
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.transform import look_at
+from jcor.names import check_path_name
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -75,6 +76,11 @@ class RigSpec:
         if look.size != 3:
             raise ValueError(f"look_at_mm: expected 3 numbers, got {self.look_at_mm}")
         object.__setattr__(self, "look_at_mm", tuple(float(v) for v in look))
+        if not isinstance(self.name_prefix, str):
+            raise ValueError(f"name_prefix: must be a string, got {self.name_prefix!r}")
+        # The camera names become the rendered frame folders and the rig's camera names.
+        last = f"{self.name_prefix}{self.n_cameras - 1}"
+        check_path_name(last, f"name_prefix {self.name_prefix!r} makes the camera name")
 
 
 def make_rig(spec: RigSpec) -> Rig:

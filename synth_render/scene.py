@@ -39,7 +39,7 @@ import numpy as np
 
 from jcor.errors import InputFileError
 from jcor.fileio import read_toml
-from jcor.options import at_least
+from jcor.options import at_least, check_ranges
 from synth_render.finger import TABLE1_D_MM, TABLE1_L_MM, FingerGeometry
 from synth_render.hand import HandBody, HandModel, scaled_hand
 from synth_render.motion import FlexionMotion, RigidMotion
@@ -137,8 +137,7 @@ class Scene:
     wand: WandSpec = field(default_factory=WandSpec)
 
     def __post_init__(self) -> None:
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"seed: must be a whole number ≥ 0, got {self.seed!r}")
+        check_ranges(self)
 
 
 SECTIONS = {

@@ -55,3 +55,14 @@ def test_write_report_files(tmp_path, rng):
     assert (
         json.loads((tmp_path / "rep" / "report.json").read_text())["cameras"][1]["name"] == "right"
     )
+
+
+@pytest.mark.parametrize("name", ["../outside", "a/b", ".."])
+def test_a_camera_name_that_would_leave_the_report_folder_is_refused(tmp_path, rng, name):
+    from jcor.errors import InputFileError
+
+    obs = rng.uniform([0, 0], [640, 480], size=(1, 5, 10, 2))
+    rep = assess([name], [(640, 480)], obs, np.zeros_like(obs))
+    with pytest.raises(InputFileError, match=r"camera name .*: "):
+        write_report(tmp_path / "rep", rep, obs, [(640, 480)])
+    assert not (tmp_path / "outside.png").exists() and not (tmp_path / "rep").exists()
