@@ -596,7 +596,13 @@ class OutputSet:
     # signals ----------------------------------------------------------------------------
 
     def _install_handlers(self) -> None:
+        owner = os.getpid()
+
         def on_term(signum, frame):
+            if os.getpid() != owner:  # a forked worker: die as it would have
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
             raise Terminated()
 
         with contextlib.suppress(ValueError):  # not the main thread: no handlers
