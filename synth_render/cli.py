@@ -32,15 +32,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _scene_path(arg: str):
-    from pathlib import Path
+    from synth_render.scene import scene_path
 
-    p = Path(arg)
-    if p.is_file():
-        return p
-    shipped = Path(__file__).with_name("scenes") / f"{arg}.toml"
-    if shipped.is_file():
-        return shipped
-    return p  # load_scene raises FileNotFoundError naming it
+    return scene_path(arg)
 
 
 def run(args: argparse.Namespace) -> int:

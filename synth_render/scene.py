@@ -37,8 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from jcor.errors import InputFileError
+from jcor.errors import InputFileError, MissingInputError
 from jcor.fileio import read_toml
+from jcor.names import is_file_spec
 from jcor.options import at_least, check_ranges
 from synth_render.finger import TABLE1_D_MM, TABLE1_L_MM, FingerGeometry
 from synth_render.hand import HandBody, HandModel, scaled_hand
@@ -217,6 +218,36 @@ def scene_from_dict(doc: dict, *, source: str = "<scene>") -> Scene:
         except (ValueError, TypeError) as exc:
             raise InputFileError(f"{source}: [{key}] {exc}") from None
     return Scene(**kwargs)
+
+
+_SCENES = Path(__file__).with_name("scenes")
+
+
+def builtin_scenes() -> tuple[str, ...]:
+    """The names of the scenes shipped with jcor (``synth_render/scenes/<name>.toml``)."""
+    return tuple(sorted(p.stem for p in _SCENES.glob("*.toml")))
+
+
+def scene_path(spec: str | os.PathLike) -> Path:
+    """The scene file ``spec`` names: a path, or the name of a shipped scene (``default``).
+
+    A path is told from a name by :func:`jcor.names.is_file_spec` (``X.TOML`` is a path).
+
+    Raises
+    ------
+    MissingInputError
+        For a name that is no shipped scene; the message lists them.
+    """
+    if is_file_spec(spec):
+        return Path(spec)
+    name = os.fspath(spec)
+    have = builtin_scenes()
+    if name not in have:
+        raise MissingInputError(
+            f"no scene file or built-in scene {name!r}; built-in scenes: {', '.join(have)} "
+            "(or give the path of a scene .toml file)"
+        )
+    return _SCENES / f"{name}.toml"
 
 
 def load_scene(path: str | os.PathLike) -> Scene:

@@ -42,3 +42,18 @@ def test_a_bad_seed_in_the_file_is_refused(tmp_path, seed):
 def test_the_scene_refuses_a_bad_seed(seed):
     with pytest.raises(ValueError, match="seed: must be a whole number ≥ 0"):
         Scene(seed=seed)
+
+
+def test_a_scene_is_a_path_or_a_builtin_name(tmp_path):
+    from jcor.errors import MissingInputError
+    from synth_render.scene import builtin_scenes, scene_path
+
+    assert "default" in builtin_scenes() and "demo" in builtin_scenes()
+    assert scene_path("default").name == "default.toml" and scene_path("default").is_file()
+    upper = tmp_path / "lab.TOML"
+    upper.write_text("seed = 3\n")
+    assert load_scene(scene_path(str(upper))).seed == 3
+    with pytest.raises(MissingInputError, match=r"scene file not found: .*nowhere\.TOML"):
+        load_scene(scene_path(str(tmp_path / "nowhere.TOML")))
+    with pytest.raises(MissingInputError, match="built-in scenes: default, demo, "):
+        scene_path("nope")
