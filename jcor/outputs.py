@@ -421,6 +421,7 @@ class OutputSet:
         return [p for _o, p, _k in self._all()]
 
     def __enter__(self) -> OutputSet:
+        _last_abort.clear()
         self.check()
         targets = self._targets()
         if targets:

@@ -93,6 +93,35 @@ def test_an_unwritable_parent_is_refused(tmp_path):
         d.chmod(0o755)
 
 
+def test_an_unwritable_parent_is_refused_also_for_root(tmp_path, monkeypatch):
+    d = tmp_path / "ro"
+    d.mkdir()
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: Path(p) != d and real(p, mode))
+    outputs = OutputSet("jcor x")
+    outputs.file("--json", d / "r.json")
+    with pytest.raises(JcorError, match=r"--json .*r.json: the folder .*ro is not writable"):
+        outputs.check()
+
+
+def test_a_permission_error_while_writing_keeps_the_old_file(tmp_path, monkeypatch):
+    target = tmp_path / "rig.toml"
+    target.write_text("old")
+
+    def denied(src, dst):
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    monkeypatch.setattr(os, "replace", denied)
+    with pytest.raises(
+        OutputError,
+        match=r"rig.toml: cannot be written \(Permission denied\); "
+        r"check its permissions",
+    ):
+        write_text_atomic(target, "new")
+    monkeypatch.undo()
+    assert target.read_text() == "old" and leftovers(tmp_path) == []
+
+
 def test_disk_full_names_the_file_keeps_the_old_one_and_leaves_no_temporary(tmp_path, monkeypatch):
     target = tmp_path / "r.json"
     target.write_text("old")
