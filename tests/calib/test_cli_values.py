@@ -36,3 +36,24 @@ def test_values_in_range_pass():
     parser, _ = _build_parser(argv)
     args = parser.parse_args(argv)
     assert (args.loss_scale_px, args.every, args.origin_frame) == (2.5, 2, 0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"bundle": {"loss_scale_px": float("nan")}}, "loss_scale_px"),
+        ({"bundle": {"loss_scale_px": -1.0}}, "loss_scale_px"),
+        ({"bundle": {"max_iterations": 0}}, "max_iterations"),
+        ({"origin_frame": -1}, "origin_frame"),
+        ({"outlier_px": float("nan")}, "outlier_px"),
+    ],
+)
+def test_the_options_refuse_the_same_values(kwargs, field):
+    from calib.bundle import BundleOptions
+    from calib.calibrate import CalibrationOptions
+
+    with pytest.raises(ValueError, match=f"^{field}: must be "):
+        if "bundle" in kwargs:
+            BundleOptions(**kwargs["bundle"])
+        else:
+            CalibrationOptions(**kwargs)

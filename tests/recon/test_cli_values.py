@@ -110,3 +110,29 @@ def test_an_unknown_marker_set_lists_the_builtin_sets():
     with pytest.raises(MissingInputError, match=r"not found: .*nowhere/set\.TOML"):
         _markerset("nowhere/set.TOML")
     assert len(_markerset("left_hand_7")) == 7 and len(_markerset(None)) == 7
+
+
+NAN = float("nan")
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs", "field"),
+    [
+        ("ReconOptions", {"max_gap_frames": -5}, "max_gap_frames"),
+        ("ReconOptions", {"rate_hz": NAN}, "rate_hz"),
+        ("ReconOptions", {"rate_hz": float("inf")}, "rate_hz"),
+        ("ReconOptions", {"rate_hz": 0.0}, "rate_hz"),
+        ("ReconOptions", {"workers": 0}, "workers"),
+        ("ReconOptions", {"chunk_frames": 0}, "chunk_frames"),
+        ("DetectOptions", {"threshold": NAN}, "threshold"),
+        ("DetectOptions", {"threshold": float("inf")}, "threshold"),
+        ("DetectOptions", {"threshold": -1.0}, "threshold"),
+        ("DetectOptions", {"min_area_px": NAN}, "min_area_px"),
+    ],
+)
+def test_the_options_refuse_the_same_values(cls, kwargs, field):
+    from recon.detect import DetectOptions
+    from recon.options import ReconOptions
+
+    with pytest.raises(ValueError, match=f"^{field}: must be "):
+        {"ReconOptions": ReconOptions, "DetectOptions": DetectOptions}[cls](**kwargs)

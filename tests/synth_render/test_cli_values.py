@@ -22,3 +22,11 @@ def test_a_value_out_of_range_is_refused_naming_the_option(capsys, argv, flag):
         main(argv)
     assert exc.value.code == 2
     assert f"argument {flag}: must be" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("n", [0, -1, 1.5, float("nan")])
+def test_the_validation_options_refuse_the_same_values(n):
+    from synth_render.validate import ValidationOptions
+
+    with pytest.raises(ValueError, match=r"^n_trials: must be a whole number ≥ 1"):
+        ValidationOptions(n_trials=n)
