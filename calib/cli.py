@@ -116,6 +116,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import logging
 
+    log = logging.getLogger("calib.cli")
+    # checked before the footage is read, held for the run, written together at the end
+    with _outputs(args):
+        report = _calibrate(args)
+    log.info("wrote %s", args.output)
+    if args.report:
+        log.info("wrote the report to %s", args.report)
+    print(report.to_text())
+    return 0
+
+
+def _calibrate(args: argparse.Namespace):
+    """The calibration and its writes (staged by the open output set); returns the report."""
+    import logging
+
     from calib.board import Board
     from calib.bundle import BundleOptions
     from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand, wand_options
@@ -126,8 +141,6 @@ def run(args: argparse.Namespace) -> int:
     from recon.observations import board_observations, camera_names, wand_observations
 
     log = logging.getLogger("calib.cli")
-    outputs = _outputs(args)
-    outputs.check()  # before the footage is read
     progress = not args.no_progress
     intrinsics = read_rig(args.intrinsics) if args.intrinsics else None
     names = list(intrinsics.names) if intrinsics is not None else camera_names(args.capture)
@@ -164,15 +177,10 @@ def run(args: argparse.Namespace) -> int:
     rig = result.rig
     if args.origin_capture:
         rig = _static_origin(args, rig)
-    with outputs:
-        write_rig(args.output, rig)
-        if args.report:
-            write_report(args.report, result.report, obs, sizes)
-    log.info("wrote %s", args.output)
+    write_rig(args.output, rig)
     if args.report:
-        log.info("wrote the report to %s", args.report)
-    print(result.report.to_text())
-    return 0
+        write_report(args.report, result.report, obs, sizes)
+    return result.report
 
 
 def _outputs(args: argparse.Namespace):
