@@ -12,7 +12,6 @@ Only the standard library is imported here.
 from __future__ import annotations
 
 import os
-import re
 
 from jcor.errors import InputFileError
 
@@ -26,14 +25,12 @@ __all__ = [
 
 MAX_NAME_LENGTH = 100
 
-# Letters (any script), digits, '_', '-', '.', '+' and spaces; the first character a letter,
-# digit or '_' (so never '.', '..', a hidden file, an option-like '-x' or a leading space),
-# the last not a space or '.' (which some file systems drop).
-_NAME = re.compile(r"\w(?:[\w .+-]*[\w+-])?")
+# Characters that separate paths or that Windows does not allow in a file name.
+_RESERVED = '/\\:*?"<>|'
 
 ALLOWED_NAME = (
-    "letters, digits, '_', '-', '.', '+' and spaces, starting with a letter, digit or '_' "
-    f"and ending with neither a space nor '.', at most {MAX_NAME_LENGTH} characters"
+    "printable characters other than / \\ : * ? \" < > |, neither starting nor ending with "
+    f"a space or '.', at most {MAX_NAME_LENGTH} characters"
 )
 
 
@@ -51,11 +48,11 @@ def path_name_problem(name: object) -> str | None:
         return "is a reference to a folder"
     if not name.isprintable():
         return "holds a control or unprintable character"
-    if _NAME.fullmatch(name) is None:
-        bad = [c for c in name if not re.fullmatch(r"[\w .+-]", c)]
-        if bad:
-            return f"holds {bad[0]!r}"
-        return "starts or ends with a character not allowed there"
+    bad = [c for c in name if c in _RESERVED]
+    if bad:
+        return f"holds {bad[0]!r}"
+    if name[0] in " ." or name[-1] in " .":  # a hidden file; a name some systems trim
+        return "starts or ends with a space or '.'"
     return None
 
 
@@ -75,7 +72,7 @@ def check_path_name(name: object, what: str, source: str | os.PathLike | None = 
     ------
     InputFileError
         ``"rig.toml: [cam_0] name '../x': holds a path separator; a name that becomes a file
-        or folder name may hold only letters, digits, ..."``.
+        or folder name may hold only printable characters other than ..."``.
     """
     why = path_name_problem(name)
     if why is None:

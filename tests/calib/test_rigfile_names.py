@@ -18,7 +18,7 @@ def test_a_camera_name_that_is_not_a_plain_name_is_refused(tmp_path, name):
     p.write_text(ANIPOSE.replace('name = "A"', f'name = "{name}"'))
     with pytest.raises(InputFileError, match=r"rig\.toml: \[cam_0\]\.name '.*': ") as exc:
         read_rig(p)
-    assert "may hold only letters, digits" in str(exc.value)
+    assert "may hold only printable characters other than" in str(exc.value)
     assert "\n" not in str(exc.value)
 
 

@@ -8,7 +8,10 @@ from jcor.errors import InputFileError
 from jcor.names import MAX_NAME_LENGTH, check_path_name, is_file_spec, path_name_problem
 
 
-@pytest.mark.parametrize("name", ["cam_0", "A", "Camera 1", "cam+2", "left-1.5", "é1", "x" * 100])
+@pytest.mark.parametrize(
+    "name",
+    ["cam_0", "A", "Camera 1", "cam+2", "left-1.5", "é1", "cam(1)", "cam#1", "-x", "x" * 100],
+)
 def test_plain_names_pass(name):
     assert check_path_name(name, "[cam_0] name", "rig.toml") == name
 
@@ -27,10 +30,11 @@ def test_plain_names_pass(name):
         ("a\x1b[31m", "holds a control or unprintable character"),
         ("C:evil", "holds ':'"),
         ("a*b", "holds '\\*'"),
-        (".hidden", "starts or ends with a character not allowed there"),
-        ("-x", "starts or ends with a character not allowed there"),
-        (" cam", "starts or ends with a character not allowed there"),
-        ("cam.", "starts or ends with a character not allowed there"),
+        (".hidden", "starts or ends with a space or '.'"),
+        (" cam", "starts or ends with a space or '.'"),
+        ("cam.", "starts or ends with a space or '.'"),
+        ('a"b', "holds '\"'"),
+        ("a|b", "holds '\\|'"),
         ("x" * (MAX_NAME_LENGTH + 1), "is 101 characters long"),
         (5, "must be a string, got int"),
     ],
@@ -41,7 +45,7 @@ def test_names_that_could_leave_their_folder_are_refused(name, why):
         check_path_name(name, "[cam_0] name", "rig.toml")
     message = str(exc.value)
     assert "\n" not in message and "\x00" not in message
-    assert "may hold only letters, digits, '_', '-', '.', '+' and spaces" in message
+    assert "may hold only printable characters other than" in message
 
 
 def test_the_message_names_the_bad_name():

@@ -29,7 +29,7 @@ def test_a_camera_name_leaving_the_capture_reads_nothing_outside_it(tmp_path, na
     _write(cap / "x", 2, "png")
     with pytest.raises(InputFileError, match=r"capture .*capture: camera name .*: ") as exc:
         open_capture(cap, ["x", name])
-    assert "may hold only letters, digits" in str(exc.value)
+    assert "may hold only printable characters other than" in str(exc.value)
 
 
 @pytest.mark.parametrize("ext", ["jpg", "png"])

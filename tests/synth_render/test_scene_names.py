@@ -17,7 +17,9 @@ def test_a_bad_name_prefix_is_refused_naming_the_file_and_key(tmp_path, prefix):
         InputFileError, match=r"scene\.toml: \[rig\] name_prefix .* makes the "
     ) as e:
         load_scene(p)
-    assert "may hold only letters, digits" in str(e.value) and "\n" not in str(e.value)
+    assert "may hold only printable characters other than" in str(e.value) and "\n" not in str(
+        e.value
+    )
 
 
 @pytest.mark.parametrize("prefix", ["cam", "", "Camera ", "lab2_cam-"])
