@@ -543,7 +543,12 @@ def _read_filestorage(path: Path) -> Rig:
                 raise InputFileError(f"{path}: [{key}] must be a map")
             table = {k: _node_value(node.getNode(k), f"{path}: {key}.{k}") for k in node.keys()}
             if "size" in table:
-                table["size"] = [int(v) for v in np.asarray(table["size"]).ravel()]
+                try:
+                    table["size"] = [int(v) for v in np.asarray(table["size"]).ravel()]
+                except (TypeError, ValueError):
+                    raise InputFileError(
+                        f"{path}: {key}.size must be the image width and height in px"
+                    ) from None
             for k in ("distortions", "rotation", "translation"):
                 if k in table and isinstance(table[k], np.ndarray):
                     table[k] = table[k].ravel()

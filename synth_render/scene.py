@@ -31,6 +31,7 @@ world frame.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -174,12 +175,13 @@ def _type_error(key: str, value, default) -> str | None:
     if isinstance(default, bool):
         ok, want = isinstance(value, bool), "true or false"
     elif isinstance(default, number):
-        ok, want = isinstance(value, number) and not isinstance(value, bool), "a number"
+        ok = isinstance(value, number) and not isinstance(value, bool) and math.isfinite(value)
+        want = "a number"
     elif isinstance(default, str):
         ok, want = isinstance(value, str), "a string"
     elif isinstance(default, tuple):
         ok = isinstance(value, list) and all(
-            isinstance(v, number) and not isinstance(v, bool) for v in value
+            isinstance(v, number) and not isinstance(v, bool) and math.isfinite(v) for v in value
         )
         want = "a list of numbers"
     else:
@@ -215,9 +217,12 @@ def scene_from_dict(doc: dict, *, source: str = "<scene>") -> Scene:
                 raise InputFileError(f"{source}: [{key}] {why}")
         try:
             kwargs[key] = cls(**{k: _tupled(v) for k, v in value.items()})
-        except (ValueError, TypeError) as exc:
+        except (ValueError, TypeError, OverflowError) as exc:  # OverflowError: int(inf)
             raise InputFileError(f"{source}: [{key}] {exc}") from None
-    return Scene(**kwargs)
+    try:
+        return Scene(**kwargs)
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise InputFileError(f"{source}: {exc}") from None
 
 
 _SCENES = Path(__file__).with_name("scenes")

@@ -141,7 +141,7 @@ def _parameters(path: pathlib.Path, section: bytes, order: str) -> dict[str, dic
         head = pos + 2 + name_len
         if head + 2 > end:
             raise _fail(path, f"{at}: its name runs past the end of the section")
-        name = section[pos + 2 : head].decode("latin-1").strip().upper()
+        name = section[pos + 2 : head].decode("latin-1").strip()  # ezc3d matches names exactly
         offset = struct.unpack_from(f"{order}h", section, head)[0]
         nxt = head + offset
         if offset != 0 and (offset < 0 or nxt <= pos or nxt > end):
@@ -174,6 +174,8 @@ def _parameters(path: pathlib.Path, section: bytes, order: str) -> dict[str, dic
                 raise _fail(path, f"{at} (parameter {name!r}): {n_dims} dimensions (at most 7)")
             if body + 2 + n_dims > limit:
                 raise _fail(path, f"{at} (parameter {name!r}): its dimensions run past the section")
+            if data_type == -1 and n_dims == 0:  # ezc3d reads text by its first dimension
+                raise _fail(path, f"{at} (parameter {name!r}): text without a dimension")
             dims = tuple(section[body + 2 : body + 2 + n_dims])
             size = TYPE_SIZES[data_type]
             for d in dims:
@@ -322,6 +324,15 @@ def check_c3d_structure(path: pathlib.Path) -> C3DLayout:
                     path,
                     f"ANALOG:{name} has {p.count} entries for ANALOG:USED = {analog_used} channels",
                 )
+
+    rotation = params.get("ROTATION", {})
+    for name in ("USED", "RATIO", "DATA_START"):
+        value = one(rotation, "ROTATION", name, "int") if name in rotation else None
+        if value is not None and value < 0:  # ezc3d counts up to it as an unsigned number
+            raise _fail(path, f"ROTATION:{name} is {value}, a negative count")
+    rotation_rate = one(rotation, "ROTATION", "RATE", "float") if "RATE" in rotation else None
+    if rotation_rate is not None and not math.isfinite(rotation_rate):
+        raise _fail(path, f"ROTATION:RATE is {rotation_rate}, not a finite number")
 
     if last == 0xFFFF:
         n_frames = None  # long files keep the true count in TRIAL:ACTUAL_END_FIELD
