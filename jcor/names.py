@@ -29,7 +29,7 @@ MAX_NAME_LENGTH = 100
 _RESERVED = '/\\:*?"<>|'
 
 ALLOWED_NAME = (
-    "printable characters other than / \\ : * ? \" < > |, neither starting nor ending with "
+    'printable characters other than / \\ : * ? " < > |, neither starting nor ending with '
     f"a space or '.', at most {MAX_NAME_LENGTH} characters"
 )
 
