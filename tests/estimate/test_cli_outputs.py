@@ -48,8 +48,7 @@ def test_a_folder_as_json_and_a_file_as_plot_folder_are_refused(trials, tmp_path
     assert "plots: is a file; give a folder name" in capsys.readouterr().err
 
 
-def test_a_failing_figure_leaves_the_previous_json_untouched(trials, tmp_path, capsys,
-                                                             monkeypatch):
+def test_a_failing_figure_leaves_the_previous_json_untouched(trials, tmp_path, capsys, monkeypatch):
     import estimate.plots
 
     out = tmp_path / "res.json"
@@ -59,8 +58,7 @@ def test_a_failing_figure_leaves_the_previous_json_untouched(trials, tmp_path, c
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
     monkeypatch.setattr(estimate.plots, "plot_link_lengths", full)
-    code = main(["estimate", str(trials[0]), "--json", str(out), "--plot",
-                 str(tmp_path / "plots")])
+    code = main(["estimate", str(trials[0]), "--json", str(out), "--plot", str(tmp_path / "plots")])
     err = capsys.readouterr().err
     assert code == 1 and "Traceback" not in err
     assert "No space left on device; free some disk space" in err

@@ -36,8 +36,7 @@ def test_render_into_a_non_empty_folder_needs_overwrite(scene, tmp_path, capsys)
     assert "is an input of this run" in capsys.readouterr().err
 
 
-def test_a_failed_render_leaves_the_previous_folder_as_it_was(scene, tmp_path, capsys,
-                                                             monkeypatch):
+def test_a_failed_render_leaves_the_previous_folder_as_it_was(scene, tmp_path, capsys, monkeypatch):
     import synth_render.capture
 
     out = tmp_path / "out"
@@ -89,8 +88,7 @@ def fake_validation(monkeypatch):
     monkeypatch.setattr(synth_render.validate_cli, "print_summary", lambda v: None)
 
 
-def test_demo_replaces_its_own_previous_output_without_a_flag(fake_validation, tmp_path,
-                                                              capsys):
+def test_demo_replaces_its_own_previous_output_without_a_flag(fake_validation, tmp_path, capsys):
     out = tmp_path / "jcor-demo"
     assert main(["demo", "-o", str(out), "--no-progress"]) == 0
     (out / "trials" / "trial_1.c3d").write_bytes(b"old run")
@@ -103,8 +101,9 @@ def test_demo_replaces_its_own_previous_output_without_a_flag(fake_validation, t
     assert "the folder is not empty" not in capsys.readouterr().err
 
 
-def test_validate_and_demo_refuse_a_folder_that_is_not_theirs(fake_validation, scene,
-                                                              tmp_path, capsys):
+def test_validate_and_demo_refuse_a_folder_that_is_not_theirs(
+    fake_validation, scene, tmp_path, capsys
+):
     out = tmp_path / "thesis"
     out.mkdir()
     (out / "chapter1.tex").write_text("mine")
