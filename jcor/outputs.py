@@ -16,8 +16,8 @@ What the set does:
   folder, two outputs on the same path, a file output that is an existing folder (or a folder
   output that is an existing file), an unknown suffix where the format follows the suffix, and
   a parent folder that cannot be created or written.
-- It takes an exclusive lock (``.NAME.jcor-lock`` beside the first output) so that two runs on
-  the same outputs cannot mix their files; a second run is refused.
+- It takes an exclusive lock (``.NAME.jcor-lock`` beside each output) so that two runs sharing
+  an output cannot mix their files; a second run is refused.
 - While the set is open, :func:`jcor.fileio.atomic_path` (and so every writer) writes each
   file to a temporary beside its target (``.NAME.jcor-tmp-PID-N``), verifies it (not empty,
   every byte written, a C3D header that covers the file, fsync) and only stages it. When the
@@ -266,6 +266,15 @@ def _inside(p: Path, folder: Path) -> bool:
     return _resolve(p).is_relative_to(_resolve(folder)) and _resolve(p) != _resolve(folder)
 
 
+def _lock_target(path: Path) -> Path:
+    """What to lock for ``path``: itself, or the first of its folders that does not exist yet
+    (so that taking the lock creates no folder)."""
+    p = _resolve(path)
+    while not p.parent.exists() and p.parent != p.parent.parent:
+        p = p.parent
+    return p
+
+
 def _check_parent(option: str, path: Path) -> None:
     """The nearest existing ancestor of ``path`` must be a writable folder."""
     anc = _resolve(path).parent
@@ -303,7 +312,7 @@ class OutputSet:
         self._replace: list[tuple[str, Path, Path, bool, tuple[str, ...]]] = []
         self._staged: list[tuple[Path, Path]] = []
         self._made_dirs: list[Path] = []
-        self._lock: tuple[int, Path] | None = None
+        self._locks: list[tuple[int, Path]] = []
         self._token = None
         self._handlers: dict[int, object] = {}
         self.written: list[Path] = []
@@ -424,8 +433,14 @@ class OutputSet:
         _last_abort.clear()
         self.check()
         targets = self._targets()
-        if targets:
-            self._take_lock(targets[0])
+        try:
+            # one lock per output file or folder (files inside a --plot folder included), so
+            # that two runs sharing any output exclude each other
+            for t in dict.fromkeys(_lock_target(t) for t in targets):
+                self._take_lock(t)
+        except BaseException:
+            self._release_lock()
+            raise
         for t in targets:
             remove_stale(t)
         for _o, p, work, *_ in self._replace:
@@ -560,11 +575,10 @@ class OutputSet:
 
     # locking ----------------------------------------------------------------------------
 
-    def _take_lock(self, first: Path) -> None:
+    def _take_lock(self, target: Path) -> None:
         import fcntl
 
-        lock = first.with_name(f".{first.name}{LOCK_TAG}")
-        lock.parent.mkdir(parents=True, exist_ok=True)
+        lock = target.with_name(f".{target.name}{LOCK_TAG}")
         while True:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
             try:
@@ -572,7 +586,7 @@ class OutputSet:
             except BlockingIOError:
                 os.close(fd)
                 raise JcorError(
-                    f"{first}: another jcor run is writing this output now; wait "
+                    f"{target}: another jcor run is writing this output now; wait "
                     "for it to finish or choose another output path"
                 ) from None
             try:
@@ -581,18 +595,16 @@ class OutputSet:
                 same = False
             if same:
                 os.write(fd, f"{os.getpid()} {self.command}\n".encode())
-                self._lock = (fd, lock)
+                self._locks.append((fd, lock))
                 return
             os.close(fd)  # removed by the run that held it; take the new one
 
     def _release_lock(self) -> None:
-        if self._lock is None:
-            return
-        fd, lock = self._lock
-        self._lock = None
-        with contextlib.suppress(OSError):
-            lock.unlink()
-        os.close(fd)
+        while self._locks:
+            fd, lock = self._locks.pop()
+            with contextlib.suppress(OSError):
+                lock.unlink()
+            os.close(fd)
 
     # signals ----------------------------------------------------------------------------
 

@@ -249,6 +249,17 @@ def test_a_second_run_on_the_same_outputs_is_refused(tmp_path):
     assert not (tmp_path / ".t.c3d.jcor-lock").exists()
     with second:  # free again
         pass
+    both = OutputSet("jcor reconstruct")
+    both.file("-o", tmp_path / "a.c3d")
+    both.file("-o", tmp_path / "new" / "b.trc")
+    shared = OutputSet("jcor reconstruct")
+    shared.file("-o", tmp_path / "new" / "b.trc")
+    with both:
+        assert not (tmp_path / "new").exists()  # locked without creating the folder
+        with pytest.raises(JcorError, match=r"new: another jcor run is writing this output"):
+            with shared:
+                pass
+    assert leftovers(tmp_path) == []
 
 
 def test_a_lock_held_by_another_process_is_refused(tmp_path):
