@@ -188,10 +188,11 @@ def _outputs(args: argparse.Namespace):
     from pathlib import Path
 
     from calib.rigfile import FILESTORAGE_SUFFIXES, TOML_SUFFIXES
+    from jcor.names import is_file_spec
     from jcor.outputs import OutputSet
 
     def spec_file(spec):  # a wand given by name is a built-in one, not a path
-        return spec if spec and Path(spec).suffix == ".toml" else None
+        return spec if spec and is_file_spec(spec) else None
 
     inputs = [
         args.capture,

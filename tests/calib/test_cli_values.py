@@ -57,3 +57,12 @@ def test_the_options_refuse_the_same_values(kwargs, field):
             BundleOptions(**kwargs["bundle"])
         else:
             CalibrationOptions(**kwargs)
+
+
+def test_a_wand_file_in_upper_case_counts_as_an_input_of_the_run(tmp_path, capsys):
+    wand = tmp_path / "upper.TOML"
+    wand.write_text("[markers]\nA = [0.0, 0, 0]\nB = [125.0, 0, 0]\nC = [400.0, 0, 0]\n")
+    (tmp_path / "cap").mkdir()
+    argv = ["calibrate", str(tmp_path / "cap"), "--wand", str(wand), "--intrinsics", "r.toml"]
+    assert main([*argv, "-o", str(wand)]) == 1  # the rig file would overwrite the wand file
+    assert "is an input of this run" in capsys.readouterr().err
