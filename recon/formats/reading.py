@@ -63,13 +63,16 @@ def make_trajectory(
         raise InputFileError(f"{path}: the frame rate must be positive, the file says {rate_hz}")
     if positions.shape[0] == 0:
         raise InputFileError(f"{path}: the file holds no frames")
-    traj = Trajectory(
-        markers=tuple(markers_in_file),
-        positions=positions,
-        rate_hz=rate_hz,
-        residuals=residuals,
-        n_cameras=n_cameras,
-        source=path,
-        first_frame=first_frame,
-    )
+    try:
+        traj = Trajectory(
+            markers=tuple(markers_in_file),
+            positions=positions,
+            rate_hz=rate_hz,
+            residuals=residuals,
+            n_cameras=n_cameras,
+            source=path,
+            first_frame=first_frame,
+        )
+    except ValueError as exc:  # what the file holds is not a trajectory (e.g. an empty name)
+        raise InputFileError(f"{path}: {exc}") from None
     return traj if requested is None else traj.select(requested)

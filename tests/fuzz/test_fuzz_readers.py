@@ -5,11 +5,11 @@ Seeded mutations (byte changes, bit flips, insertions, deletions, truncation at 
 offsets and at block boundaries such as 512, 1024 and 4096, splicing, repeated runs, 16-bit
 words set to extreme values; for text files also deleted, duplicated and swapped lines and
 random tokens) of real C3D and TRC files (the shared test data beside the checkout, skipped
-when absent), of C3D, TRC and CSV files and TOML and YAML rig files written by jcor's own
+when absent), of C3D, TRC and CSV files and TOML, YAML and JSON rig files written by jcor's own
 writers, and of the built-in wand, marker set and scene files.
 
-Seed ``SEED`` = 20261215; ``CASES`` gives the number of mutations per source file, 4,320 in
-all with the real data (2,640 without it). Every file is read in a child process
+Seed ``SEED`` = 20261215; ``CASES`` gives the number of mutations per source file, 8,800 in
+all with the real data (4,800 without it). Every file is read in a child process
 (``tests/fuzz/worker.py``) with a time limit of ``TIME_LIMIT_S`` per file, so that a
 segmentation fault or a hang is reported as a failure naming the source file, the case
 number and the mutation, instead of taking pytest down. A case is reproduced by
@@ -46,7 +46,7 @@ REAL_C3D = (
 )
 REAL_TRC = ("Knee.trc", "UpperLimbStatic.trc")
 #: Mutations per source file, by kind of source.
-CASES = {"c3d": 400, "text": 120, "real_c3d": 250, "real_trc": 90}
+CASES = {"c3d": 1500, "text": 300, "real_c3d": 600, "real_trc": 200}
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,7 @@ def _written_sources(folder: Path) -> list[Source]:
             )
         )
     rig = _rig()
-    for suffix in (".toml", ".yaml"):
+    for suffix in (".toml", ".yaml", ".json"):
         path = write_rig(folder / f"rig{suffix}", rig)
         sources.append(
             Source(f"jcor rig {suffix}", "rig", suffix, path.read_bytes(), False, CASES["text"])
@@ -248,8 +248,13 @@ class _Worker:
         self.proc.stdout.close()
 
 
-def run_cases(sources: list[Source], folder: Path) -> tuple[list[str], dict[str, int]]:
-    """Read every mutated case; the failures (one line each) and the count of each outcome."""
+def run_cases(
+    sources: list[Source], folder: Path, refusals: list[str] | None = None
+) -> tuple[list[str], dict[str, int]]:
+    """Read every mutated case; the failures (one line each) and the count of each outcome.
+
+    ``refusals``, when given, collects the message of every refusal.
+    """
     failures: list[str] = []
     counts = {"ok": 0, "refused": 0}
     worker = _Worker()
@@ -261,8 +266,11 @@ def run_cases(sources: list[Source], folder: Path) -> tuple[list[str], dict[str,
                 path = folder / f"case{source.suffix}"
                 path.write_bytes(data)
                 answer = worker.read(source.reader, path)
-                if answer in counts:
-                    counts[answer] += 1
+                outcome = answer.split("\t", 1)[0]
+                if outcome in counts:
+                    counts[outcome] += 1
+                    if refusals is not None and outcome == "refused":
+                        refusals.append(answer.split("\t", 1)[1])
                     continue
                 failures.append(
                     f"{source.label}, seed {SEED}, case {index} ({what}): "
@@ -285,6 +293,7 @@ def _check(sources: list[Source], folder: Path) -> None:
     )
     assert counts["ok"] + counts["refused"] == total
     assert counts["refused"] > 0  # the mutations do reach the checks
+    assert counts["ok"] > 0  # and the readers still read what is left readable
 
 
 def test_fuzz_written_and_builtin_files(tmp_path):

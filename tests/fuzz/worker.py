@@ -46,8 +46,8 @@ def main() -> None:
         try:
             readers[kind](path)
             answer = "ok"
-        except InputFileError:
-            answer = "refused"
+        except InputFileError as exc:
+            answer = "refused\t" + " ".join(str(exc).split())[:300]
         except BaseException as exc:  # every other exception is the finding
             message = " ".join(str(exc).split())[:300]
             answer = f"error\t{type(exc).__name__}: {message}"
