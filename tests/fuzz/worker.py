@@ -34,7 +34,7 @@ def main() -> None:
     from jcor.errors import InputFileError
 
     # the protocol gets its own copy of stdout; anything a native library prints goes nowhere
-    protocol = os.fdopen(os.dup(1), "w")
+    protocol = os.fdopen(os.dup(1), "w", encoding="utf-8", errors="backslashreplace")
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
     os.dup2(devnull, 2)
