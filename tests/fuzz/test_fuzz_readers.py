@@ -33,6 +33,8 @@ from tests.fuzz.mutations import mutate_bytes, mutate_text
 
 SEED = 20261215
 TIME_LIMIT_S = 5.0
+#: A run stops after this many failures (each hang costs the time limit).
+MAX_FAILURES = 40
 ROOT = Path(__file__).resolve().parents[2]
 C3D_SAMPLES = SHARED_DATA / "c3d-samples"
 #: Real C3D files: Intel integer and float, DEC, analog channels, subject prefixes.
@@ -276,6 +278,9 @@ def run_cases(
                     f"{source.label}, seed {SEED}, case {index} ({what}): "
                     + answer.replace("\t", " ")
                 )
+                if len(failures) >= MAX_FAILURES:  # enough to go on; hangs cost time
+                    failures.append(f"(stopped after {MAX_FAILURES} failures)")
+                    return failures, counts
                 if answer.startswith(("hang", "crash")):
                     worker.close()
                     worker = _Worker()
