@@ -44,7 +44,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--model",
         SolverOptions,
         "model",
-        help="joint-centre model: consistent, or paper (the paper's own, biased by up to ~1 mm)",
+        help="joint-centre model: consistent, or paper, the paper's own, biased by up to ~1 mm",
     )
     add_option(
         parser,
@@ -64,7 +64,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         ReconOptions,
         "max_gap_frames",
         metavar="FRAMES",
-        help="fill gaps up to this many frames with a cubic spline (0: no filling)",
+        help="fill gaps up to this many frames with a cubic spline; 0: no filling",
     )
     add_option(
         parser,

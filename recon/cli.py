@@ -16,11 +16,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from recon.markerset import BUILTIN_SETS, DEFAULT_SET
     from recon.options import ReconOptions
 
-    parser.add_argument("capture", help="capture folder: one image folder or video per camera")
+    parser.add_argument(
+        "capture", metavar="CAPTURE", help="capture folder: one image folder or video per camera"
+    )
     parser.add_argument("--rig", required=True, help="rig file (TOML, anipose-compatible)")
     parser.add_argument(
         "--markers",
         default=None,
+        metavar="SET",
         help=f"marker-set TOML, or a built-in set: {', '.join(BUILTIN_SETS)} "
         f"(default: {DEFAULT_SET})",
     )
@@ -29,6 +32,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--output",
         action="append",
         required=True,
+        metavar="TRIAL",
         help="output trajectory (.c3d, .trc or .csv); repeat for several formats. A summary "
         "<stem>.summary.json is written beside the first",
     )
@@ -72,10 +76,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="GREY",
         help="blob threshold grey level (default: automatic per image)",
     )
-    add_option(parser, "--workers", ReconOptions, "workers", help="parallel detection workers")
+    add_option(
+        parser, "--workers", ReconOptions, "workers", metavar="N", help="parallel detection workers"
+    )
     parser.add_argument(
         "--labels",
         default=None,
+        metavar="FILE",
         help="TOML with a user-labelled frame: frame = N and a [positions] table of "
         "MARKER = [x, y, z] in mm; overrides the automatic first-frame labelling",
     )

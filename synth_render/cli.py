@@ -11,17 +11,27 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument(
         "scene",
+        metavar="SCENE",
         help="scene TOML (see docs/synth_render.md); 'default' or the name of a shipped scene "
         "(synth_render/scenes/NAME.toml) also works",
     )
-    parser.add_argument("-o", "--output", required=True, help="output folder (created)")
+    parser.add_argument(
+        "-o", "--output", required=True, metavar="DIR", help="output folder (created)"
+    )
     parser.add_argument(
         "--overwrite",
         action="store_true",
         help="replace the contents of a non-empty output folder (refused without it)",
     )
     add_option(
-        parser, "--seed", Scene, "seed", default=None, type=int, help="override the scene's seed"
+        parser,
+        "--seed",
+        Scene,
+        "seed",
+        default=None,
+        type=int,
+        metavar="N",
+        help="override the scene's seed",
     )
     parser.add_argument(
         "--preview",

@@ -19,7 +19,7 @@ def add_common(parser: argparse.ArgumentParser, *, trials: int | None = None) ->
         "n_trials",
         **({} if trials is None else {"default": trials}),
         metavar="N",
-        help="flexion trials of the one subject",
+        help="number of flexion trials of the one subject",
     )
     add_option(
         parser,
@@ -33,8 +33,8 @@ def add_common(parser: argparse.ArgumentParser, *, trials: int | None = None) ->
         "--centroid-fit",
         ValidationOptions,
         "centroid_fit",
-        help="blob centroid for the trials: weighted (whole markers) or circle/ellipse "
-        "(robust to markers the skin half hides)",
+        help="blob centroid for the trials: weighted for whole markers, or circle/ellipse, "
+        "robust to markers the skin half hides",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
