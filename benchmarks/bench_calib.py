@@ -34,7 +34,7 @@ from calib.calibrate import calibrate_board
 from calib.camera import Camera
 from calib.compare import calibration_errors
 from calib.transform import RigidTransform
-from synth_render.fixtures.observations import board_observations
+from synth_render.fixtures.observations import project_board
 from synth_render.fixtures.rigs import ring_cameras
 
 BOARD = "charuco:9x7:60:45:DICT_5X5_100"
@@ -79,7 +79,7 @@ def make_capture(n_frames: int, seed: int):
     rng = np.random.default_rng(seed)
     cams = ring_cameras()
     board = Board.parse(BOARD)
-    obs, _ = board_observations(cams, board.object_points, n_frames, rng, noise_px=0.1)
+    obs, _ = project_board(cams, board.object_points, n_frames, rng, noise_px=0.1)
     full = np.isfinite(obs).all(axis=(-1, -2))
     obs[~full] = np.nan
     keep = full.any(axis=0)

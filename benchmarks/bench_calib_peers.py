@@ -26,13 +26,13 @@ def make_capture(n_frames: int, noise_px: float, seed: int):
     """As ``bench_calib.make_capture``, with the noise as a parameter."""
     from benchmarks.bench_calib import BOARD
     from calib.board import Board
-    from synth_render.fixtures.observations import board_observations
+    from synth_render.fixtures.observations import project_board
     from synth_render.fixtures.rigs import ring_cameras
 
     rng = np.random.default_rng(seed)
     cams = ring_cameras()
     board = Board.parse(BOARD)
-    obs, _ = board_observations(cams, board.object_points, n_frames, rng, noise_px=noise_px)
+    obs, _ = project_board(cams, board.object_points, n_frames, rng, noise_px=noise_px)
     full = np.isfinite(obs).all(axis=(-1, -2))
     obs[~full] = np.nan
     keep = full.any(axis=0)

@@ -170,7 +170,7 @@ def run(quick: bool, repeats: int) -> dict:
     # calibration: board frames and cameras
     from calib.board import Board
     from calib.calibrate import calibrate_board
-    from synth_render.fixtures.observations import board_observations
+    from synth_render.fixtures.observations import project_board
     from synth_render.fixtures.rigs import ring_cameras
 
     board = Board.parse("charuco:9x7:60:45:DICT_5X5_100")
@@ -178,7 +178,7 @@ def run(quick: bool, repeats: int) -> dict:
     def calib_time(n_cams, n_frames):
         rng = np.random.default_rng(3)
         cams = ring_cameras(n_cams)
-        obs, _ = board_observations(cams, board.object_points, n_frames, rng, noise_px=0.1)
+        obs, _ = project_board(cams, board.object_points, n_frames, rng, noise_px=0.1)
         t0 = time.perf_counter()
         calibrate_board(board, obs, [c.size for c in cams], [c.name for c in cams])
         return {"calibration": time.perf_counter() - t0}

@@ -10,7 +10,7 @@ import pytest
 from calib.board import Board
 from calib.bundle import BundleOptions, bundle_adjust, project_target
 from calib.transform import RigidTransform, rotation_angle_deg
-from synth_render.fixtures.observations import board_observations
+from synth_render.fixtures.observations import project_board
 from synth_render.fixtures.rigs import ring_cameras
 
 
@@ -19,7 +19,7 @@ def test_exact_observations_recovered_exactly(rng):
     ref_from_world = cams[0].cam_from_world.inverse()
     true = [replace(c, cam_from_world=c.cam_from_world @ ref_from_world) for c in cams]
     board = Board.parse("charuco:9x7:60:45")
-    obs, world_from_board = board_observations(cams, board.object_points, 40, rng, noise_px=0.0)
+    obs, world_from_board = project_board(cams, board.object_points, 40, rng, noise_px=0.0)
     poses = np.stack([(cams[0].cam_from_world @ T).matrix for T in world_from_board])
     start = [true[0]] + [
         replace(

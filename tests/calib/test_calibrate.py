@@ -19,9 +19,9 @@ from calib.transform import RigidTransform, rotation_angle_deg
 from calib.wand import Wand, builtin_wand_path, read_wand
 from jcor.errors import JcorError
 from synth_render.fixtures.observations import (
-    board_observations,
-    floor_board_observation,
-    wand_observations,
+    project_board,
+    project_floor_board,
+    project_wand,
 )
 from synth_render.fixtures.rigs import ring_cameras
 
@@ -39,7 +39,7 @@ def board_case():
     rng = np.random.default_rng(3)
     cams = ring_cameras()
     board = Board.parse("charuco:9x7:60:45:DICT_5X5_100")
-    obs, _ = board_observations(cams, board.object_points, 150, rng, noise_px=0.1)
+    obs, _ = project_board(cams, board.object_points, 150, rng, noise_px=0.1)
     return cams, board, obs
 
 
@@ -88,7 +88,7 @@ def test_board_with_default_model_and_known_intrinsics(board_case):
 def test_board_on_the_floor_defines_world(board_case):
     cams, board, obs = board_case
     offset = np.array([-200.0, 150.0, 0.0])
-    floor = floor_board_observation(cams, board.object_points, offset, np.random.default_rng(4))
+    floor = project_floor_board(cams, board.object_points, offset, np.random.default_rng(4))
     assert np.isfinite(floor).all(-1).all(-1).all()  # every camera sees the floor board
     both = np.concatenate([obs[:, :60], floor], axis=1)
     opts = CalibrationOptions(origin=WorldFrame.BOARD, up=UpAxis.Z, origin_frame=60, fix_k3=True)
@@ -111,7 +111,7 @@ def test_wand_calibration_recovers_truth_and_scale():
     rng = np.random.default_rng(11)
     cams = ring_cameras()
     wand = read_wand(builtin_wand_path("linear3"))
-    obs = wand_observations(cams, wand.points, 200, rng, noise_px=0.1)
+    obs = project_wand(cams, wand.points, 200, rng, noise_px=0.1)
     # intrinsics known only roughly: focal 0.5 % off, refined in the bundle adjustment
     rough = [
         replace(
@@ -138,7 +138,7 @@ def test_tee_wand_fixed_intrinsics_and_wand_origin():
     rng = np.random.default_rng(12)
     cams = ring_cameras()
     wand = read_wand(builtin_wand_path("tee5"))
-    obs = wand_observations(cams, wand.points, 60, rng, noise_px=0.1)
+    obs = project_wand(cams, wand.points, 60, rng, noise_px=0.1)
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     res = calibrate_wand(wand, obs, known, options=wand_options(origin=WorldFrame.WAND))
     rot, _ = _worst(res.rig, cams)
@@ -154,7 +154,7 @@ def test_collinear_wand_cannot_fix_the_world():
     rng = np.random.default_rng(13)
     cams = ring_cameras()
     wand = read_wand(builtin_wand_path("linear3"))
-    obs = wand_observations(cams, wand.points, 40, rng)
+    obs = project_wand(cams, wand.points, 40, rng)
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     with pytest.raises(JcorError, match="collinear wand cannot fix"):
         calibrate_wand(wand, obs, known, options=wand_options(origin=WorldFrame.WAND))
@@ -171,7 +171,7 @@ def test_camera_that_never_sees_the_target_is_named(board_case):
         marker_names=("A", "B", "C"),
         points=np.array([[0.0, 0, 0], [100, 0, 0], [300, 0, 0]]),
     )
-    wobs = wand_observations(cams, wand.points, 30, np.random.default_rng(1))
+    wobs = project_wand(cams, wand.points, 30, np.random.default_rng(1))
     wobs[1] = np.nan
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     with pytest.raises(JcorError, match="camera cam1 never sees the wand"):
@@ -205,7 +205,7 @@ def test_collinear_board_views_are_not_usable(board_case):
 def test_wand_too_few_shared_frames():
     cams = ring_cameras()
     wand = read_wand(builtin_wand_path("linear3"))
-    obs = wand_observations(cams, wand.points, 5, np.random.default_rng(2))
+    obs = project_wand(cams, wand.points, 5, np.random.default_rng(2))
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     with pytest.raises(JcorError, match="frames show the wand in two or more cameras"):
         calibrate_wand(wand, obs, known)
@@ -215,7 +215,7 @@ def test_mislabelled_wand_markers_are_rejected():
     rng = np.random.default_rng(14)
     cams = ring_cameras()
     wand = read_wand(builtin_wand_path("linear3"))
-    obs = wand_observations(cams, wand.points, 80, rng, noise_px=0.1)
+    obs = project_wand(cams, wand.points, 80, rng, noise_px=0.1)
     full = np.flatnonzero(np.isfinite(obs[1]).all(axis=(-1, -2)))
     for f in full[:4]:  # camera 1 swaps the end markers in four frames
         obs[1, f] = obs[1, f, ::-1]
@@ -234,7 +234,7 @@ def test_wand_file_that_does_not_match_the_filmed_wand_is_refused(name):
     rng = np.random.default_rng(21)
     cams = ring_cameras()
     wand = read_wand(builtin_wand_path(name))
-    obs = wand_observations(cams, wand.points, 120, rng, noise_px=0.1)
+    obs = project_wand(cams, wand.points, 120, rng, noise_px=0.1)
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     k = 1 if name == "linear3" else 2  # linear3: A-B-C; tee5: the bar's right end
     moved = wand.points.copy()
@@ -257,7 +257,7 @@ def test_wand_check_tolerance():
     rng = np.random.default_rng(22)
     cams = ring_cameras()
     wand = read_wand(builtin_wand_path("linear3"))
-    obs = wand_observations(cams, wand.points, 60, rng, noise_px=0.1)
+    obs = project_wand(cams, wand.points, 60, rng, noise_px=0.1)
     known = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     moved = wand.points.copy()
     moved[1, 0] += 2.5  # A-B 2 % long: inside the default tolerance, outside 1 %

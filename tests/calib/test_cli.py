@@ -166,7 +166,7 @@ def test_calibrate_wand_capture(tmp_path):
     from dataclasses import replace
 
     from calib.wand import builtin_wand_path, read_wand
-    from synth_render.fixtures.observations import wand_observations
+    from synth_render.fixtures.observations import project_wand
     from synth_render.fixtures.rigs import ring_cameras
 
     cams = [
@@ -174,7 +174,7 @@ def test_calibrate_wand_capture(tmp_path):
         for c in ring_cameras(3)
     ]
     wand = read_wand(builtin_wand_path("linear3"))
-    obs = wand_observations(cams, wand.points, 30, np.random.default_rng(5), noise_px=0.0)
+    obs = project_wand(cams, wand.points, 30, np.random.default_rng(5), noise_px=0.0)
     root = tmp_path / "wandcap"
     for c, cam in enumerate(cams):
         (root / cam.name).mkdir(parents=True)

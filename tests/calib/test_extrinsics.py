@@ -19,7 +19,7 @@ from calib.extrinsics import (
 from calib.transform import RigidTransform, rotation_angle_deg
 from calib.wand import builtin_wand_path, read_wand
 from jcor.errors import JcorError
-from synth_render.fixtures.observations import board_observations, wand_observations
+from synth_render.fixtures.observations import project_board, project_wand
 from synth_render.fixtures.rigs import ring_cameras
 
 
@@ -46,7 +46,7 @@ def test_board_and_wand_starts_are_close(rng):
     cams = ring_cameras()
     ref = cams[0].cam_from_world
     board = Board.parse("charuco:9x7:60:45")
-    obs, _ = board_observations(cams, board.object_points, 60, rng)
+    obs, _ = project_board(cams, board.object_points, 60, rng)
     start = [replace(c, cam_from_world=RigidTransform.identity()) for c in cams]
     cam_from_ref, poses = initial_from_board(start, board.object_points, obs)
     for est, true in zip(cam_from_ref, cams, strict=True):
@@ -55,7 +55,7 @@ def test_board_and_wand_starts_are_close(rng):
         assert np.linalg.norm(est.translation - rel.translation) < 10.0
     assert poses.shape == (60, 4, 4)
     wand = read_wand(builtin_wand_path("linear3"))
-    wobs = wand_observations(cams, wand.points, 80, rng)
+    wobs = project_wand(cams, wand.points, 80, rng)
     cam_from_ref, poses = initial_from_wand(start, wand.points, wobs)
     for est, true in zip(cam_from_ref, cams, strict=True):
         rel = true.cam_from_world @ ref.inverse()

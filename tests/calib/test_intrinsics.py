@@ -13,7 +13,7 @@ from calib.camera import DistortionModel
 from calib.compare import calibration_errors
 from calib.intrinsics import calibrate_intrinsics, usable_view
 from jcor.errors import JcorError
-from synth_render.fixtures.observations import board_observations
+from synth_render.fixtures.observations import project_board
 from synth_render.fixtures.rigs import ring_cameras
 
 
@@ -21,7 +21,7 @@ from synth_render.fixtures.rigs import ring_cameras
 def views():
     cams = ring_cameras()
     board = Board.parse("charuco:9x7:60:45")
-    obs, _ = board_observations(cams, board.object_points, 80, np.random.default_rng(21))
+    obs, _ = project_board(cams, board.object_points, 80, np.random.default_rng(21))
     return cams[0], board, obs[0]
 
 
@@ -57,7 +57,7 @@ def test_fisheye_model():
         for c in ring_cameras()
     ]
     board = Board.parse("charuco:9x7:60:45")
-    obs, _ = board_observations(cams, board.object_points, 80, np.random.default_rng(22))
+    obs, _ = project_board(cams, board.object_points, 80, np.random.default_rng(22))
     res = calibrate_intrinsics("fe", board.object_points, obs[0], cams[0].size, model="fisheye")
     assert res.camera.model is DistortionModel.FISHEYE and res.camera.dist.shape == (4,)
     assert abs(res.camera.K[0, 0] / cams[0].K[0, 0] - 1) < 0.002

@@ -92,5 +92,5 @@ def test_bounds_are_respected_and_reported(markers):
 
 
 def test_bounds_validation():
-    with pytest.raises(ValueError, match="thickness_mm: must be a number > 0, got 0.0"):
+    with pytest.raises(ValueError, match=r"thickness_mm: must be a number > 0, got 0\.0"):
         Bounds(thickness_mm=(0.0, 1.0, 1.0))

@@ -12,10 +12,10 @@ from recon.markerset import default_markerset
 from synth_render.fixtures.hands import hand_motion, posed_hand
 from synth_render.fixtures.images import disc_frames, disc_image, write_capture
 from synth_render.fixtures.observations import (
-    board_observations,
-    floor_board_observation,
     project_all,
-    wand_observations,
+    project_board,
+    project_floor_board,
+    project_wand,
 )
 from synth_render.fixtures.rigs import camera_looking_at, four_camera_rig, ring_cameras
 from synth_render.fixtures.rotations import random_rotation
@@ -37,7 +37,7 @@ def test_rigs_look_at_the_origin():
 def test_board_and_wand_observations_are_noisy_projections(rng):
     cams = ring_cameras()
     board = Board.parse("charuco:9x7:60:45")
-    obs, poses = board_observations(cams, board.object_points, 20, rng, noise_px=0.0)
+    obs, poses = project_board(cams, board.object_points, 20, rng, noise_px=0.0)
     assert obs.shape == (4, 20, board.n_corners, 2) and len(poses) == 20
     seen = np.isfinite(obs[..., 0])
     assert np.array_equal(seen, np.isfinite(obs[..., 1])) and seen.any()
@@ -45,10 +45,10 @@ def test_board_and_wand_observations_are_noisy_projections(rng):
         for f, pose in enumerate(poses):
             px = cam.project(pose.apply(board.object_points))
             np.testing.assert_allclose(obs[c, f][seen[c, f]], px[seen[c, f]], atol=1e-9)
-    floor = floor_board_observation(cams, board.object_points, (-200.0, 150.0, 0.0), rng, 0.0)
+    floor = project_floor_board(cams, board.object_points, (-200.0, 150.0, 0.0), rng, 0.0)
     assert floor.shape == (4, 1, board.n_corners, 2) and np.isfinite(floor).all()
     wand = read_wand(builtin_wand_path("linear3"))
-    wobs = wand_observations(cams, wand.points, 30, rng)
+    wobs = project_wand(cams, wand.points, 30, rng)
     whole = np.isfinite(wobs).all(axis=(-1, -2))
     assert wobs.shape == (4, 30, 3, 2) and np.array_equal(whole, np.isfinite(wobs).any((-1, -2)))
     rig = four_camera_rig()
