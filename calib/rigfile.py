@@ -46,7 +46,7 @@ from calib.camera import Camera, DistortionModel
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.transform import RigidTransform
 from jcor.errors import InputFileError, MissingInputError
-from jcor.fileio import atomic_path, read_toml, write_text_atomic
+from jcor.fileio import atomic_path, parse_toml, read_toml, write_text_atomic
 from jcor.names import check_path_name
 
 log = logging.getLogger(__name__)
@@ -141,13 +141,7 @@ def rig_to_toml(rig: Rig) -> str:
 
 def rig_from_toml(text: str, *, source: str = "<string>") -> Rig:
     """Parse rig TOML text; ``source`` names the file in error messages."""
-    import tomllib
-
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"{source}: not valid TOML ({exc})") from None
-    return rig_from_dict(doc, source=source)
+    return rig_from_dict(parse_toml(text, source), source=source)
 
 
 def rig_from_dict(doc: Mapping, *, source: str = "<dict>") -> Rig:

@@ -147,8 +147,6 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
         It is a folder, cannot be read, is not UTF-8 or not valid TOML; the message names the
         file and says what was wrong.
     """
-    import tomllib
-
     p = Path(path)
     if not p.exists():
         raise MissingInputError(f"{what} not found: {p}")
@@ -160,7 +158,20 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
         raise InputFileError(f"{what} {p}: not a UTF-8 text file ({exc.reason})") from None
     except OSError as exc:
         raise InputFileError(f"{what} {p}: cannot be read ({exc.strerror})") from None
+    return parse_toml(text, f"{what} {p}")
+
+
+def parse_toml(text: str, source: str) -> dict:
+    """Parse TOML text into a dict; ``source`` names where it came from in the error.
+
+    Raises
+    ------
+    InputFileError
+        ``"<source>: not valid TOML (<where and why>)"``.
+    """
+    import tomllib
+
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"{what} {p}: not valid TOML ({exc})") from None
+        raise InputFileError(f"{source}: not valid TOML ({exc})") from None
