@@ -5,9 +5,14 @@ what they all share and depends on nothing of theirs:
 
 - :mod:`jcor.cli`: the ``jcor`` console command, a thin dispatcher to the subcommands;
 - :mod:`jcor.shapes`: the one array-shape checker;
-- :mod:`jcor.fileio`: atomic writes (temporary file, then rename), the one TOML reader
-  (:func:`~jcor.fileio.read_toml`) and the one strict JSON writer (:func:`~jcor.fileio.write_json`);
-- :mod:`jcor.options`: command-line arguments derived from the options dataclasses;
+- :mod:`jcor.fileio`: atomic, verified writes (temporary file, then rename), the one TOML
+  reader (:func:`~jcor.fileio.read_toml`) and the one strict JSON writer
+  (:func:`~jcor.fileio.write_json`);
+- :mod:`jcor.outputs`: a run's outputs as one set: checked against its inputs before the work,
+  staged, and renamed together at the end (:class:`~jcor.outputs.OutputSet`);
+- :mod:`jcor.names`: the one check for names from input files that become file names;
+- :mod:`jcor.options`: command-line arguments derived from the options dataclasses, with the
+  value ranges the dataclasses declare;
 - :mod:`jcor.errors`: :class:`JcorError`, the error a user sees as a message, not a traceback.
 
 Shape glossary (used in every docstring of the project)::
