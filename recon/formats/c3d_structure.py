@@ -81,8 +81,11 @@ class C3DLayout:
     n_points: int
 
 
+AGAIN = "the file is damaged: copy or export it again"
+
+
 def _fail(path: pathlib.Path, what: str) -> InputFileError:
-    return InputFileError(f"{path}: not a readable C3D file: {what}")
+    return InputFileError(f"{path}: not a readable C3D file: {what}; {AGAIN}")
 
 
 def _vax_float(raw: bytes) -> float:
@@ -212,7 +215,8 @@ def check_c3d_structure(path: pathlib.Path) -> C3DLayout:
         header = f.read(BLOCK)
         if len(header) < BLOCK or header[1] != 0x50:
             raise InputFileError(
-                f"{path}: not a C3D file (its first 512 bytes are not a C3D header)"
+                f"{path}: not a C3D file (its first 512 bytes are not a C3D header); give the "
+                "path of a C3D file"
             )
         param_block = header[0]
         if param_block < 2:
@@ -223,7 +227,7 @@ def check_c3d_structure(path: pathlib.Path) -> C3DLayout:
         if len(first4) < 4:
             raise InputFileError(
                 f"{path}: truncated: the file ends at byte {size}, before its parameter section "
-                f"(which starts at byte {start})"
+                f"(which starts at byte {start}); {AGAIN}"
             )
         n_blocks, processor = first4[2], first4[3]
         if processor not in PROCESSORS:
@@ -240,7 +244,7 @@ def check_c3d_structure(path: pathlib.Path) -> C3DLayout:
         if start + n_blocks * BLOCK > size:
             raise InputFileError(
                 f"{path}: truncated: the file ends at byte {size}, inside its parameter section "
-                f"({n_blocks} blocks from byte {start})"
+                f"({n_blocks} blocks from byte {start}); {AGAIN}"
             )
         words = struct.unpack("<256H", header)  # word k of the standard is words[k - 1]
         # some writers let the records run past the announced blocks, up to the frame data
@@ -354,6 +358,6 @@ def check_c3d_structure(path: pathlib.Path) -> C3DLayout:
         held = max(size - (data_start - 1) * BLOCK, 0) // frame_bytes if frame_bytes else 0
         raise InputFileError(
             f"{path}: truncated: the header announces {frames_for_size} frames but the file "
-            f"holds only {held} (it ends at byte {size}, {needed} bytes are needed)"
+            f"holds only {held} (it ends at byte {size}, {needed} bytes are needed); {AGAIN}"
         )
     return C3DLayout(processor=processor, n_frames=n_frames, n_points=used)
