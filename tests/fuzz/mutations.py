@@ -88,6 +88,9 @@ def mutate_bytes(
     parameter section), where most mutations go. ``other``: a second file for splicing.
     """
     n = len(data)
+    if n == 0:  # an earlier mutation left nothing
+        k = int(rng.integers(0, 16))
+        return rng.bytes(k), f"{k} random bytes in place of the empty file"
     kind = rng.choice(
         ["set", "bits", "insert", "delete", "truncate", "boundary", "splice", "word", "repeat"]
     )

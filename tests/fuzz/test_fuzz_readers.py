@@ -5,11 +5,11 @@ Seeded mutations (byte changes, bit flips, insertions, deletions, truncation at 
 offsets and at block boundaries such as 512, 1024 and 4096, splicing, repeated runs, 16-bit
 words set to extreme values; for text files also deleted, duplicated and swapped lines and
 random tokens) of real C3D and TRC files (the shared test data beside the checkout, skipped
-when absent), of C3D, TRC and CSV files and TOML, YAML and JSON rig files written by jcor's own
+when absent), of C3D, TRC and CSV files and TOML, YAML, JSON and XML rig files written by jcor's own
 writers, and of the built-in wand, marker set and scene files.
 
-Seed ``SEED`` = 20261215; ``CASES`` gives the number of mutations per source file, 8,800 in
-all with the real data (4,800 without it). Every file is read in a child process
+Seed ``SEED`` = 20261215; ``CASES`` gives the number of mutations per source file, 9,100 in
+all with the real data (5,100 without it). Every file is read in a child process
 (``tests/fuzz/worker.py``) with a time limit of ``TIME_LIMIT_S`` per file, so that a
 segmentation fault or a hang is reported as a failure naming the source file, the case
 number and the mutation, instead of taking pytest down. A case is reproduced by
@@ -119,7 +119,7 @@ def _written_sources(folder: Path) -> list[Source]:
             )
         )
     rig = _rig()
-    for suffix in (".toml", ".yaml", ".json"):
+    for suffix in (".toml", ".yaml", ".json", ".xml"):
         path = write_rig(folder / f"rig{suffix}", rig)
         sources.append(
             Source(f"jcor rig {suffix}", "rig", suffix, path.read_bytes(), False, CASES["text"])
