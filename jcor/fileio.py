@@ -46,6 +46,7 @@ def _atomic(target: Path, suffix: str | None, data: bytes | None) -> Iterator[Pa
 
     run = outputs.current()
     staged = run is not None and run.stages(target)
+    in_folder = run is not None and not staged  # inside a folder built whole, synced at its swap
     tmp = None
     try:
         if staged:
@@ -58,8 +59,10 @@ def _atomic(target: Path, suffix: str | None, data: bytes | None) -> Iterator[Pa
         if data is None:
             yield tmp
         else:
-            outputs.write_all(tmp, data)
-        outputs.verify(tmp, target, None if data is None else len(data))
+            outputs.write_all(tmp, data, sync=not in_folder)
+        # write_all has fsynced the bytes it wrote; a writer given the path has not
+        synced = in_folder or data is not None
+        outputs.verify(tmp, target, None if data is None else len(data), synced=synced)
         if staged:
             run.stage(tmp, target)
         else:

@@ -26,7 +26,8 @@ What the set does:
   are untouched. SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) so that the same
   clean-up runs.
 - A folder output that a run replaces as a whole (``jcor render -o``, ``jcor validate -o``) is
-  built in a temporary sibling folder and swapped in at the end (:meth:`OutputSet.folder`).
+  built in a temporary sibling folder and swapped in at the end (:meth:`OutputSet.folder`);
+  its files are flushed to disk once, before the swap, not one fsync per file.
   jcor marks such folders with a ``.jcor-output`` file so that a later run can recognise, and
   replace, its own previous output.
 - Temporaries left by a run that was killed with SIGKILL (their process is gone) are removed by
@@ -183,8 +184,9 @@ def _fsync_dir(d: Path) -> None:
             os.close(fd)
 
 
-def write_all(tmp: Path, data: bytes) -> None:
-    """Write ``data`` to ``tmp`` (existing), checking every byte went out, and fsync it."""
+def write_all(tmp: Path, data: bytes, *, sync: bool = True) -> None:
+    """Write ``data`` to ``tmp`` (existing), checking every byte went out, and fsync it
+    (unless not ``sync``: a file inside a folder that is synced once, as a whole)."""
     fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
     try:
         view = memoryview(data)
@@ -193,7 +195,8 @@ def write_all(tmp: Path, data: bytes) -> None:
             if n <= 0:
                 raise OSError(errno.EIO, "short write", str(tmp))
             view = view[n:]
-        os.fsync(fd)
+        if sync:
+            os.fsync(fd)
         size = os.fstat(fd).st_size
     finally:
         os.close(fd)
@@ -201,8 +204,11 @@ def write_all(tmp: Path, data: bytes) -> None:
         raise OSError(errno.EIO, f"wrote {size} of {len(data)} bytes", str(tmp))
 
 
-def verify(tmp: Path, target: Path, expected_size: int | None = None) -> None:
-    """Check a written temporary before it may replace ``target``; fsync it.
+def verify(
+    tmp: Path, target: Path, expected_size: int | None = None, *, synced: bool = False
+) -> None:
+    """Check a written temporary before it may replace ``target``; fsync it (unless the
+    writer already did: ``synced``).
 
     Not empty (unless ``expected_size`` is 0), exactly ``expected_size`` bytes when given,
     and for ``.c3d`` a C3D header whose parameter and data blocks lie inside the file.
@@ -218,8 +224,9 @@ def verify(tmp: Path, target: Path, expected_size: int | None = None) -> None:
         raise OutputError(f"{target}: the writer produced an empty file; nothing was replaced")
     if target.suffix.lower() == ".c3d":
         _check_c3d(tmp, target, size)
-    with open(tmp, "rb+") as f:
-        os.fsync(f.fileno())
+    if not synced:
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
 
 
 def _check_c3d(tmp: Path, target: Path, size: int) -> None:
@@ -498,6 +505,9 @@ class OutputSet:
         try:
             for _o, _p, work, *_ in self._replace:
                 (work / MARKER).write_text(f"written by {self.command}\n", encoding="utf-8")
+            if self._replace and hasattr(os, "sync"):
+                # the files of a folder built whole were not fsynced one by one: sync them once
+                os.sync()
             for tmp, _target in self._staged:
                 os.chmod(tmp, 0o666 & ~_umask())
             self._rename_staged()

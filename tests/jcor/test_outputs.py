@@ -337,6 +337,29 @@ def test_a_folder_is_built_beside_and_swapped_in_only_when_complete(tmp_path):
     assert leftovers(tmp_path) == []
 
 
+def test_a_folder_built_whole_is_synced_once_not_file_by_file(tmp_path, monkeypatch):
+    calls = {"fsync": 0, "sync": 0}
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        calls["fsync"] += 1
+        return real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(os, "sync", lambda: calls.__setitem__("sync", calls["sync"] + 1))
+    outputs = OutputSet("jcor render")
+    work = outputs.folder("-o", tmp_path / "render")
+    with outputs:
+        for k in range(20):
+            write_bytes_atomic(work / "cam0" / f"{k}.png", b"frame %d" % k)
+        assert calls["fsync"] == 0  # the frames of a folder built whole
+    assert calls["sync"] == 1  # once, before the folder is swapped in
+    assert len(list((tmp_path / "render" / "cam0").iterdir())) == 20
+    calls["fsync"] = 0
+    write_bytes_atomic(tmp_path / "alone.json", b"{}")
+    assert calls["fsync"] == 1  # a file on its own: its bytes, once
+
+
 def test_validate_and_demo_replace_only_their_own_previous_output(tmp_path):
     own, foreign, legacy = tmp_path / "own", tmp_path / "foreign", tmp_path / "legacy"
     for d in (own, foreign, legacy):
