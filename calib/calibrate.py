@@ -22,7 +22,7 @@ from calib.board import Board
 from calib.bundle import BundleOptions, BundleResult, bundle_adjust
 from calib.camera import Camera, DistortionModel
 from calib.extrinsics import initial_from_board, initial_from_wand
-from calib.intrinsics import IntrinsicsResult, calibrate_intrinsics
+from calib.intrinsics import OUTLIER_FLOOR_PX, OUTLIER_K, IntrinsicsResult, calibrate_intrinsics
 from calib.quality import QualityReport, assess
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.transform import RigidTransform
@@ -61,7 +61,13 @@ class CalibrationOptions:
         observations whose residual exceeds ``outlier_px``, then refine again (mislabelled
         wand markers, corners refined onto the wrong spot).
     outlier_px : float or None
-        The threshold, px; None = max(1 px, 6 × the median residual).
+        The bundle adjustment's threshold, px; None = max(``outlier_floor_px``,
+        ``outlier_k`` × the median residual).
+    outlier_floor_px, outlier_k : float
+        See ``outlier_px`` (defaults 1 px and 6).
+    intrinsics_outlier_floor_px, intrinsics_outlier_k : float
+        The same rule for the corners of the single-camera board calibrations (defaults
+        0.5 px and 4, see :func:`calib.intrinsics.calibrate_intrinsics`).
     wand_mismatch_frac : float
         A wand calibration stops when the median, over the frames, of a triangulated
         inter-marker distance differs from the wand file's by more than this fraction: the
@@ -81,6 +87,12 @@ class CalibrationOptions:
     up: UpAxis = UpAxis.Z
     reject_outliers: bool = True
     outlier_px: float | None = field(default=None, metadata={"range": POSITIVE})
+    outlier_floor_px: float = field(default=1.0, metadata={"range": POSITIVE})
+    outlier_k: float = field(default=6.0, metadata={"range": POSITIVE})
+    intrinsics_outlier_floor_px: float = field(
+        default=OUTLIER_FLOOR_PX, metadata={"range": POSITIVE}
+    )
+    intrinsics_outlier_k: float = field(default=OUTLIER_K, metadata={"range": POSITIVE})
     wand_mismatch_frac: float = field(default=0.03, metadata={"range": POSITIVE})
 
     def __post_init__(self) -> None:
@@ -172,7 +184,7 @@ def _refine(posed, points, obs, poses, opts: CalibrationOptions):
     finite = err[np.isfinite(err)]
     if finite.size == 0:
         return ba, obs, 0
-    limit = opts.outlier_px or max(1.0, 6.0 * float(np.median(finite)))
+    limit = opts.outlier_px or max(opts.outlier_floor_px, opts.outlier_k * float(np.median(finite)))
     bad = np.isfinite(err) & (err > limit)
     n_bad = int(bad.sum())
     if n_bad == 0:
@@ -368,6 +380,8 @@ def calibrate_board(
                 model=opts.model,
                 fix_k3=opts.fix_k3,
                 reject_outliers=opts.reject_outliers,
+                outlier_floor_px=opts.intrinsics_outlier_floor_px,
+                outlier_k=opts.intrinsics_outlier_k,
             )
             for c, name in enumerate(names)
         )

@@ -60,6 +60,12 @@ def usable_view(object_points: np.ndarray, pixels: np.ndarray) -> bool:
     return bool(s[1] > 1e-6 * s[0])
 
 
+#: A corner is an outlier of the single-camera calibration when its reprojection error exceeds
+#: max(OUTLIER_FLOOR_PX, OUTLIER_K × the median error) (``CalibrationOptions`` sets both).
+OUTLIER_FLOOR_PX = 0.5
+OUTLIER_K = 4.0
+
+
 def calibrate_intrinsics(
     name: str,
     object_points,
@@ -70,6 +76,8 @@ def calibrate_intrinsics(
     fix_k3: bool = False,
     reject_outliers: bool = True,
     max_rounds: int = 3,
+    outlier_floor_px: float = OUTLIER_FLOOR_PX,
+    outlier_k: float = OUTLIER_K,
 ) -> IntrinsicsResult:
     """``cv2.calibrateCamera`` on the usable views of one camera, rejecting outlier corners.
 
@@ -97,6 +105,8 @@ def calibrate_intrinsics(
         Drop outlier corners and recalibrate (see above).
     max_rounds : int
         Recalibrations at most.
+    outlier_floor_px, outlier_k : float
+        A corner is an outlier when its error exceeds max(floor, k × the median error).
 
     Raises
     ------
@@ -143,7 +153,7 @@ def calibrate_intrinsics(
             errors.append(np.linalg.norm(proj - img_list[k].reshape(-1, 2), axis=1))
         if not reject_outliers or round_ == max_rounds:
             break
-        limit = max(0.5, 4.0 * float(np.median(np.concatenate(errors))))
+        limit = max(outlier_floor_px, outlier_k * float(np.median(np.concatenate(errors))))
         bad = [e > limit for e in errors]
         if not any(b.any() for b in bad):
             break

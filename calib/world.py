@@ -82,7 +82,13 @@ def world_from_ref(
     return RigidTransform(cols, t).inverse()
 
 
-def locate_static_target(cameras, target, pixels) -> RigidTransform:
+#: The triangulated markers of a static target must fit its geometry to this RMS, mm.
+STATIC_TARGET_MAX_RMS_MM = 3.0
+
+
+def locate_static_target(
+    cameras, target, pixels, *, max_rms_mm: float = STATIC_TARGET_MAX_RMS_MM
+) -> RigidTransform:
     """Pose of a static wand or L-frame from one labelled view per camera.
 
     Parameters
@@ -93,6 +99,8 @@ def locate_static_target(cameras, target, pixels) -> RigidTransform:
         A non-collinear target (its own frame defines the world axes).
     pixels : (C, M, 2) float
         Labelled marker pixels per camera, NaN where not seen.
+    max_rms_mm : float
+        How closely the triangulated markers must fit the target's geometry.
 
     Returns
     -------
@@ -103,7 +111,7 @@ def locate_static_target(cameras, target, pixels) -> RigidTransform:
     ------
     JcorError
         When the target is collinear, a marker is seen by fewer than two cameras, or the
-        triangulated markers do not fit the target's geometry (more than 3 mm RMS).
+        triangulated markers do not fit the target's geometry (more than ``max_rms_mm`` RMS).
     """
     from calib.transform import fit_similarity
     from calib.triangulate import triangulate_pixels
@@ -124,7 +132,7 @@ def locate_static_target(cameras, target, pixels) -> RigidTransform:
         )
     _, T = fit_similarity(target.points, X, with_scale=False)
     rms = float(np.sqrt(np.mean(np.sum((T.apply(target.points) - X) ** 2, axis=1))))
-    if rms > 3.0:
+    if rms > max_rms_mm:
         raise JcorError(
             f"static target {target.name}: the triangulated markers fit its geometry only to "
             f"{rms:.1f} mm RMS; check the target file, or that only its markers are in view"

@@ -225,6 +225,10 @@ def test_mislabelled_wand_markers_are_rejected():
     rot, pos = _worst(res.rig, cams)
     assert rot < 0.1 and pos < 0.5
     assert res.report.rms_px < 1.1 * NOISE_FLOOR_PX
+    loose = calibrate_wand(wand, obs, known, options=wand_options(outlier_floor_px=1e4))
+    assert loose.n_rejected == 0  # the floor is the option's, not a constant
+    with pytest.raises(ValueError, match="outlier_k"):
+        wand_options(outlier_k=-1.0)
 
 
 @pytest.mark.parametrize("name", ["linear3", "tee5"])

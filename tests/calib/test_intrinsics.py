@@ -39,6 +39,9 @@ def test_recovers_focal_and_rejects_a_bad_corner(views):
     assert abs(res.camera.K[0, 0] / cam.K[0, 0] - 1) < 0.002
     kept = calibrate_intrinsics(cam.name, board.object_points, bad, cam.size, reject_outliers=False)
     assert kept.n_rejected == 0 and kept.rms_px > res.rms_px
+    # the bad corner is 5 px off: a floor above that keeps it
+    loose = calibrate_intrinsics(cam.name, board.object_points, bad, cam.size, outlier_floor_px=6)
+    assert loose.inliers[f, k]
 
 
 def test_usable_view_and_too_few_views(views):
