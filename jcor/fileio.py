@@ -45,29 +45,32 @@ def _atomic(target: Path, suffix: str | None, data: bytes | None) -> Iterator[Pa
     from jcor import outputs
 
     run = outputs.current()
-    staged = run is not None and run.stages(target)
-    in_folder = run is not None and not staged  # inside a folder built whole, synced at its swap
+    if run is not None and not run.stages(target):
+        # inside a folder built whole: the folder is the temporary (it is swapped in at the
+        # end, synced once, or removed), so the file is written in place and verified
+        yield from _in_built_folder(target, data)
+        return
+    staged = run is not None
     tmp = None
     try:
         if staged:
             run.make_parent(target)
+            if not run.declared(target):  # declared targets were cleaned when the run began
+                outputs.remove_stale(target)
         else:
             target.parent.mkdir(parents=True, exist_ok=True)
-        if staged:  # a run's declared targets were cleaned when it began; these are few
-            outputs.remove_stale(target)
         tmp = outputs.create_temp(target, suffix)
         if data is None:
             yield tmp
         else:
-            outputs.write_all(tmp, data, sync=not in_folder)
+            outputs.write_all(tmp, data)
         # write_all has fsynced the bytes it wrote; a writer given the path has not
-        synced = in_folder or data is not None
-        outputs.verify(tmp, target, None if data is None else len(data), synced=synced)
+        outputs.verify(tmp, target, None if data is None else len(data), synced=data is not None)
         if staged:
             run.stage(tmp, target)
         else:
             # the temporary is private (0600); give it the permissions a plain open() would.
-            os.chmod(tmp, 0o666 & ~_umask())
+            os.chmod(tmp, outputs.file_mode())
             os.replace(tmp, target)
         tmp = None
     except outputs.OutputError:
@@ -80,10 +83,26 @@ def _atomic(target: Path, suffix: str | None, data: bytes | None) -> Iterator[Pa
                 tmp.unlink()
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _in_built_folder(target: Path, data: bytes | None) -> Iterator[Path]:
+    from jcor import outputs
+
+    done = False
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if data is None:
+            yield target
+        else:
+            outputs.write_all(target, data, sync=False)
+        outputs.verify(target, target, None if data is None else len(data), synced=True)
+        done = True
+    except outputs.OutputError:
+        raise
+    except OSError as exc:
+        raise outputs.write_error(target, exc) from exc
+    finally:
+        if not done:
+            with contextlib.suppress(OSError):
+                target.unlink()
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:

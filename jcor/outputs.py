@@ -185,9 +185,9 @@ def _fsync_dir(d: Path) -> None:
 
 
 def write_all(tmp: Path, data: bytes, *, sync: bool = True) -> None:
-    """Write ``data`` to ``tmp`` (existing), checking every byte went out, and fsync it
+    """Write ``data`` to ``tmp`` (created if missing), checking every byte went out, and fsync it
     (unless not ``sync``: a file inside a folder that is synced once, as a whole)."""
-    fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
     try:
         view = memoryview(data)
         while view:
@@ -270,7 +270,8 @@ def _same(a: Path, b: Path) -> bool:
 
 
 def _inside(p: Path, folder: Path) -> bool:
-    return _resolve(p).is_relative_to(_resolve(folder)) and _resolve(p) != _resolve(folder)
+    rp, rf = _resolve(p), _resolve(folder)
+    return rp != rf and rp.is_relative_to(rf)
 
 
 def _lock_target(path: Path) -> Path:
@@ -323,6 +324,8 @@ class OutputSet:
         self._token = None
         self._handlers: dict[int, object] = {}
         self.written: list[Path] = []
+        self._declared: set[Path] = set()
+        self._checked = False
 
     # declaring --------------------------------------------------------------------------
 
@@ -331,6 +334,7 @@ class OutputSet:
         follows the suffix. Returns the path."""
         p = Path(path)
         self._files.append((option, p, suffixes))
+        self._checked = False
         return p
 
     def files_in(self, option: str, folder: str | os.PathLike) -> Path:
@@ -338,6 +342,7 @@ class OutputSet:
         its files with :meth:`file` too when their names are known."""
         p = Path(folder)
         self._folders.append((option, p))
+        self._checked = False
         return p
 
     def folder(
@@ -355,6 +360,7 @@ class OutputSet:
         marker file naming one of the commands in ``own``.
         """
         p = _resolve(Path(path))  # '.' and 'out/' have a name once resolved
+        self._checked = False
         self._replace.append(
             (option, p, p.with_name(f".{p.name}{TMP_TAG}{os.getpid()}"), overwrite, tuple(own))
         )
@@ -420,6 +426,7 @@ class OutputSet:
                     + "; choose a new folder"
                     + ("" if own else ", or pass --overwrite to replace its contents")
                 )
+        self._checked = True
 
     @staticmethod
     def _own_output(p: Path, own: Sequence[str]) -> bool:
@@ -438,8 +445,10 @@ class OutputSet:
 
     def __enter__(self) -> OutputSet:
         _last_abort.clear()
-        self.check()
+        if not self._checked:  # a command may have checked before its long work started
+            self.check()
         targets = self._targets()
+        self._declared = {Path(os.path.abspath(t)) for t in targets}
         try:
             # one lock per output file or folder (files inside a --plot folder included), so
             # that two runs sharing any output exclude each other
@@ -477,8 +486,19 @@ class OutputSet:
             self._release_lock()
 
     def stages(self, target: Path) -> bool:
-        """Whether a write to ``target`` is staged (not inside a folder being built)."""
-        return not any(_inside(target, work) for _o, _p, work, *_ in self._replace)
+        """Whether a write to ``target`` is staged (not inside a folder being built).
+
+        Called for every file a run writes (every frame of a render): the work folders are
+        absolute and resolved when declared, and writers build their paths from them, so an
+        absolute path is compared without touching the file system.
+        """
+        t = Path(os.path.abspath(target))
+        return not any(t.is_relative_to(work) for _o, _p, work, *_ in self._replace)
+
+    def declared(self, target: Path) -> bool:
+        """Whether ``target`` is one of the declared outputs (their stale temporaries were
+        removed when the run began)."""
+        return Path(os.path.abspath(target)) in self._declared
 
     def make_parent(self, target: Path) -> None:
         """Create ``target``'s parent folders, remembering them to remove if the run fails."""
@@ -509,7 +529,7 @@ class OutputSet:
                 # the files of a folder built whole were not fsynced one by one: sync them once
                 os.sync()
             for tmp, _target in self._staged:
-                os.chmod(tmp, 0o666 & ~_umask())
+                os.chmod(tmp, file_mode())
             self._rename_staged()
             for _o, p, work, *_ in self._replace:
                 old = p.with_name(f".{p.name}{OLD_TAG}{os.getpid()}")
@@ -656,3 +676,8 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def file_mode() -> int:
+    """The permissions a plain ``open()`` gives a new file (0666 less the umask)."""
+    return 0o666 & ~_umask()
