@@ -81,9 +81,15 @@ def truncation(path: Path) -> str | None:
             head = f.read(8)
             size = f.seek(0, os.SEEK_END)
             f.seek(max(0, size - _TAIL_BYTES))
-            tail = f.read().rstrip(b"\x00")
+            tail = f.read()
     except OSError as exc:
         return f"cannot be read ({exc.strerror})"
+    return _truncation(head, tail)
+
+
+def _truncation(head: bytes, tail: bytes) -> str | None:
+    """:func:`truncation` on a file's first 8 bytes and its last bytes."""
+    tail = tail.rstrip(b"\x00")
     if head.startswith(b"\xff\xd8"):
         if not tail.endswith(b"\xff\xd9"):
             return "truncated JPEG (no end-of-image marker): copy the file again"
@@ -91,6 +97,27 @@ def truncation(path: Path) -> str | None:
         if not tail.endswith(b"IEND\xaeB`\x82"):
             return "truncated PNG (no IEND chunk): copy the file again"
     return None
+
+
+def _read_image(path: Path) -> tuple[np.ndarray | None, str | None]:
+    """The decoded image, or None and why not; the file is read once."""
+    import cv2
+
+    try:
+        buf = np.fromfile(path, np.uint8)
+    except OSError as exc:
+        return None, f"cannot be read ({exc.strerror})"
+    # before decoding: OpenCV decodes a cut file in part
+    why = _truncation(buf[:8].tobytes(), buf[-_TAIL_BYTES:].tobytes())
+    if why is not None:
+        return None, why
+    try:
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        img = None
+    if img is None or img.size == 0:
+        return None, "cannot be decoded as an image"
+    return img, None
 
 
 def _natural_key(name: str):
@@ -130,21 +157,11 @@ class CameraStream:
             for k in range(start, stop):
                 yield k, np.asarray(self.arrays[k]), None
         elif self.kind is SourceKind.IMAGES:
-            import cv2
-
             for k in range(start, stop):
                 path = self.files[k]
-                why = truncation(path)  # before decoding: OpenCV decodes a cut file in part
-                if why is not None:
+                img, why = _read_image(path)
+                if img is None:
                     yield k, None, SkippedFrame(self.name, k, path, why)
-                    continue
-                img = None
-                try:
-                    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-                except cv2.error:
-                    img = None
-                if img is None or img.size == 0:
-                    yield k, None, SkippedFrame(self.name, k, path, "cannot be decoded as an image")
                 else:
                     yield k, img, None
         else:
