@@ -136,6 +136,7 @@ def _calibrate(args: argparse.Namespace):
     from calib.calibrate import CalibrationOptions, calibrate_board, calibrate_wand, wand_options
     from calib.quality import write_report
     from calib.rigfile import read_rig, write_rig
+    from calib.wand import load_wand
     from jcor.errors import JcorError
     from recon.frames import open_capture
     from recon.observations import board_observations, camera_names, wand_observations
@@ -170,7 +171,7 @@ def _calibrate(args: argparse.Namespace):
                 "a wand calibration needs intrinsics: --intrinsics RIG.toml (from a board "
                 "calibration or a saved rig)"
             )
-        wand = _load_wand(args.wand)
+        wand = load_wand(args.wand)
         obs, sizes = wand_observations(capture, wand, intrinsics.cameras, every, progress)
         options = wand_options(refine_intrinsics=args.refine_intrinsics, bundle=loss, **common)
         result = calibrate_wand(wand, obs, intrinsics, options=options)
@@ -188,18 +189,15 @@ def _outputs(args: argparse.Namespace):
     from pathlib import Path
 
     from calib.rigfile import FILESTORAGE_SUFFIXES, TOML_SUFFIXES
-    from jcor.names import is_file_spec
+    from jcor.names import file_input
     from jcor.outputs import OutputSet
-
-    def spec_file(spec):  # a wand given by name is a built-in one, not a path
-        return spec if spec and is_file_spec(spec) else None
 
     inputs = [
         args.capture,
         args.intrinsics,
-        spec_file(args.wand),
+        file_input(args.wand),
         args.origin_capture,
-        spec_file(args.origin_target),
+        file_input(args.origin_target),
     ]
     outputs = OutputSet("jcor calibrate", inputs=inputs)
     outputs.file("-o", Path(args.output), suffixes=TOML_SUFFIXES + FILESTORAGE_SUFFIXES)
@@ -210,12 +208,6 @@ def _outputs(args: argparse.Namespace):
     return outputs
 
 
-def _load_wand(spec: str):
-    from calib.wand import load_wand
-
-    return load_wand(spec)
-
-
 def _static_origin(args: argparse.Namespace, rig):
     """Move ``rig`` into the frame of the static target in ``--origin-capture``'s first frame."""
     import logging
@@ -223,6 +215,7 @@ def _static_origin(args: argparse.Namespace, rig):
     import numpy as np
 
     from calib.rig import WorldFrame
+    from calib.wand import load_wand
     from calib.world import locate_static_target, reframe
     from jcor.errors import JcorError
     from recon.frames import open_capture
@@ -230,7 +223,7 @@ def _static_origin(args: argparse.Namespace, rig):
 
     if args.origin not in (WorldFrame.FIRST_CAMERA, WorldFrame.WAND):
         raise JcorError(f"--origin-capture sets the world itself; drop --origin {args.origin}")
-    target = _load_wand(args.origin_target)
+    target = load_wand(args.origin_target)
     capture = open_capture(args.origin_capture, list(rig.names))
     px = static_target_observations(capture, target, rig.cameras)
     seen = [cam.name for cam, p in zip(rig.cameras, px, strict=True) if np.isfinite(p).all()]

@@ -36,7 +36,7 @@ import numpy as np
 
 from jcor.errors import InputFileError
 from jcor.fileio import read_toml
-from jcor.names import is_file_spec
+from jcor.names import builtin_file, is_file_spec
 from jcor.shapes import check_shape
 
 _COLLINEAR_TOL = 1e-3  # relative to the wand's length
@@ -212,13 +212,7 @@ def builtin_wand_path(name: str) -> Path:
     InputFileError
         When there is no such built-in wand; the message lists the built-in wands.
     """
-    have = builtin_wands()
-    if name not in have:
-        raise InputFileError(
-            f"no built-in wand {name!r}; built-in wands: {', '.join(have)} (or give the path "
-            "of a wand .toml file)"
-        )
-    return _WANDS / f"{name}.toml"
+    return builtin_file(_WANDS, name, builtin_wands(), "wand", "wands")
 
 
 def load_wand(spec: str | os.PathLike) -> Wand:

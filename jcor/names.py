@@ -12,13 +12,17 @@ Only the standard library is imported here.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
+from pathlib import Path
 
-from jcor.errors import InputFileError
+from jcor.errors import InputFileError, MissingInputError
 
 __all__ = [
     "ALLOWED_NAME",
     "MAX_NAME_LENGTH",
+    "builtin_file",
     "check_path_name",
+    "file_input",
     "is_file_spec",
     "path_name_problem",
 ]
@@ -101,3 +105,25 @@ def is_file_spec(spec: str | os.PathLike) -> bool:
         or "\\" in text
         or os.path.isfile(text)
     )
+
+
+def file_input(spec: str | os.PathLike | None) -> str | os.PathLike | None:
+    """``spec`` when it names a file (:func:`is_file_spec`), else None: a built-in name is no
+    input file of the run."""
+    return spec if spec is not None and is_file_spec(spec) else None
+
+
+def builtin_file(folder: Path, name: str, names: Sequence[str], what: str, plural: str) -> Path:
+    """The file ``folder/<name>.toml`` of a built-in ``what`` (a wand, a marker set, a scene).
+
+    Raises
+    ------
+    MissingInputError
+        When ``name`` is not among ``names``; the message lists them.
+    """
+    if name not in names:
+        raise MissingInputError(
+            f"no built-in {what} {name!r}; built-in {plural}: {', '.join(names)} (or give "
+            f"the path of a {what} .toml file)"
+        )
+    return folder / f"{name}.toml"

@@ -176,13 +176,13 @@ def _outputs(args: argparse.Namespace):
     """The run's outputs (every -o and the summary), checked before the footage is read."""
     from pathlib import Path
 
+    from jcor.names import file_input
     from jcor.outputs import OutputSet
     from recon.formats import SUFFIXES
-    from recon.markerset import BUILTIN_SETS
     from recon.output import summary_path
 
-    markers = None if args.markers in (None, *BUILTIN_SETS) else args.markers
-    outputs = OutputSet("jcor reconstruct", inputs=[args.capture, args.rig, markers, args.labels])
+    inputs = [args.capture, args.rig, file_input(args.markers), args.labels]
+    outputs = OutputSet("jcor reconstruct", inputs=inputs)
     for p in args.output:
         outputs.file("-o", Path(p), suffixes=SUFFIXES)
     outputs.file("-o", summary_path(args.output[0]))

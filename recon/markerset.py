@@ -31,7 +31,7 @@ import numpy as np
 
 from jcor.errors import InputFileError
 from jcor.fileio import read_toml
-from jcor.names import is_file_spec
+from jcor.names import builtin_file, is_file_spec
 from jcor.shapes import check_shape
 
 __all__ = [
@@ -174,12 +174,7 @@ def markerset_from_dict(data: Mapping, *, source: str = "<dict>") -> MarkerSet:
 
 def builtin_markerset(name: str) -> MarkerSet:
     """One of :data:`BUILTIN_SETS` by name."""
-    if name not in BUILTIN_SETS:
-        raise InputFileError(
-            f"no built-in marker set {name!r}; built-in sets: {', '.join(BUILTIN_SETS)} "
-            "(or give the path of a marker-set .toml file)"
-        )
-    return read_markerset(_DIR / f"{name}.toml")
+    return read_markerset(builtin_file(_DIR, name, BUILTIN_SETS, "marker set", "sets"))
 
 
 def load_markerset(spec: str | os.PathLike | None) -> MarkerSet:

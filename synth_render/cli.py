@@ -41,12 +41,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
-def _scene_path(arg: str):
-    from synth_render.scene import scene_path
-
-    return scene_path(arg)
-
-
 def run(args: argparse.Namespace) -> int:
     import dataclasses
     import logging
@@ -54,16 +48,16 @@ def run(args: argparse.Namespace) -> int:
 
     from jcor.outputs import OutputSet
     from synth_render.capture import render_capture
-    from synth_render.scene import load_scene
+    from synth_render.scene import load_scene, scene_path
 
     log = logging.getLogger("jcor.render")
     target = Path(args.output)
-    scene_path = _scene_path(args.scene)
+    scene_file = scene_path(args.scene)
     # rendered into a temporary sibling folder, swapped in only when complete
-    outputs = OutputSet("jcor render", inputs=[scene_path])
+    outputs = OutputSet("jcor render", inputs=[scene_file])
     work = outputs.folder("-o", target, overwrite=args.overwrite)
     outputs.check()
-    scene = load_scene(scene_path)
+    scene = load_scene(scene_file)
     if args.seed is not None:
         scene = dataclasses.replace(scene, seed=args.seed)
     with outputs:

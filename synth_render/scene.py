@@ -38,9 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from jcor.errors import InputFileError, MissingInputError
+from jcor.errors import InputFileError
 from jcor.fileio import read_toml
-from jcor.names import is_file_spec
+from jcor.names import builtin_file, is_file_spec
 from jcor.options import at_least, check_ranges
 from synth_render.finger import TABLE1_D_MM, TABLE1_L_MM, FingerGeometry
 from synth_render.hand import HandBody, HandModel, scaled_hand
@@ -245,14 +245,7 @@ def scene_path(spec: str | os.PathLike) -> Path:
     """
     if is_file_spec(spec):
         return Path(spec)
-    name = os.fspath(spec)
-    have = builtin_scenes()
-    if name not in have:
-        raise MissingInputError(
-            f"no scene file or built-in scene {name!r}; built-in scenes: {', '.join(have)} "
-            "(or give the path of a scene .toml file)"
-        )
-    return _SCENES / f"{name}.toml"
+    return builtin_file(_SCENES, os.fspath(spec), builtin_scenes(), "scene", "scenes")
 
 
 def load_scene(path: str | os.PathLike) -> Scene:

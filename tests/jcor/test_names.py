@@ -71,3 +71,17 @@ def test_an_existing_file_is_a_path(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "mywand").write_text("")
     assert is_file_spec("mywand")
+
+
+def test_file_input_and_builtin_file(tmp_path, monkeypatch):
+    from jcor.errors import MissingInputError
+    from jcor.names import builtin_file, file_input
+
+    monkeypatch.chdir(tmp_path)
+    assert file_input(None) is None and file_input("linear3") is None
+    assert file_input("w.TOML") == "w.TOML" and file_input("dir/w") == "dir/w"
+    (tmp_path / "right_hand_7").write_text("x")  # an existing file is a file, whatever its name
+    assert file_input("right_hand_7") == "right_hand_7"
+    assert builtin_file(tmp_path, "a", ("a", "b"), "wand", "wands") == tmp_path / "a.toml"
+    with pytest.raises(MissingInputError, match=r"no built-in wand 'c'; built-in wands: a, b"):
+        builtin_file(tmp_path, "c", ("a", "b"), "wand", "wands")
