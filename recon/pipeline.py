@@ -214,8 +214,6 @@ def reconstruct(
     log.info("reconstructing %d frames from cameras %s", cap.n_frames, ", ".join(cap.names))
     T, C = cap.n_frames, len(cams)
     frames: list[FramePoints] = []
-    n_blobs = dict.fromkeys(cap.names, 0)
-    counts = np.full((C, T), -1)  # blobs per camera and frame; -1: skipped
     empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
     bar = tqdm(
         total=T, desc="triangulate", unit="frame", disable=not opt.progress, leave=False, position=1
@@ -226,14 +224,9 @@ def reconstruct(
         for a in range(start, stop, _MATCH_CHUNK):
             ks = range(a, min(a + _MATCH_CHUNK, stop))
             per = [[empty if blobs[c][k] is None else blobs[c][k] for k in ks] for c in range(C)]
-            for c in range(C):
-                counts[c, list(ks)] = [
-                    -1 if blobs[c][k] is None else len(blobs[c][k][0]) for k in ks
-                ]
             xy = []
             for c, cam in enumerate(cams):
                 lens = [len(p[0]) for p in per[c]]
-                n_blobs[cam.name] += int(sum(lens))
                 allc = [p[0] for p in per[c] if len(p[0])]
                 und = cam.undistort(np.concatenate(allc)) if allc else np.zeros((0, 2))
                 xy.append(np.split(und, np.cumsum(lens)[:-1]))
@@ -249,9 +242,12 @@ def reconstruct(
             bar.update(len(ks))
 
     with bar:
-        _, skipped = detect_capture(cap, rig, opt, on_frames=match_chunk)
+        blobs, skipped = detect_capture(cap, rig, opt, on_frames=match_chunk)
     if len(frames) != T:
         raise RuntimeError(f"matched {len(frames)} of {T} frames")  # a bug, not bad input
+    # blobs per camera and frame; -1: skipped
+    counts = np.array([[-1 if b is None else len(b[0]) for b in per] for per in blobs])
+    n_blobs = {n: int(counts[c].clip(0).sum()) for c, n in enumerate(cap.names)}
     problems = camera_blob_problems(
         counts,
         cap.names,
