@@ -201,17 +201,18 @@ def _wand_distance_errors(cams: Sequence[Camera], observations, wand: Wand) -> n
     ``np.triu_indices`` order, over the F' frames where two or more cameras see the whole wand."""
     iu = np.triu_indices(wand.n_markers, 1)
     true = wand.distances_mm[iu]
-    full = np.isfinite(observations).all(axis=(-1, -2))
-    errs = []
-    for f in np.flatnonzero(full.sum(axis=0) >= 2):
-        X = triangulate_pixels(cams, observations[:, f])
-        d = np.linalg.norm(X[:, None] - X[None], axis=-1)[iu]
-        errs.append(d - true)
-    return np.array(errs).reshape(-1, len(true))
+    obs = np.asarray(observations, dtype=np.float64)
+    full = np.isfinite(obs).all(axis=(-1, -2))
+    frames = np.flatnonzero(full.sum(axis=0) >= 2)
+    n_cams, m = obs.shape[0], wand.n_markers
+    # every marker of every such frame in one call (each point is triangulated on its own)
+    X = triangulate_pixels(cams, obs[:, frames].reshape(n_cams, -1, 2)).reshape(-1, m, 3)
+    d = np.linalg.norm(X[:, :, None] - X[:, None], axis=-1)[:, iu[0], iu[1]]
+    return (d - true).reshape(-1, len(true))
 
 
 def check_wand_geometry(
-    cams: Sequence[Camera], observations, wand: Wand, *, tolerance_frac: float = 0.03
+    cams: Sequence[Camera], observations, wand: Wand, *, tolerance_frac: float
 ) -> None:
     """Stop when the filmed wand's inter-marker distances do not match the wand file.
 
@@ -229,6 +230,7 @@ def check_wand_geometry(
         All identified wand markers, outliers included.
     wand : Wand
     tolerance_frac : float
+        ``CalibrationOptions.wand_mismatch_frac``.
 
     Raises
     ------
