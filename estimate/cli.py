@@ -124,10 +124,12 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         outputs.file("--json", args.json)
     if args.plot:
+        from estimate.plots import plot_paths
+
         outputs.files_in("--plot", args.plot)
         for path in args.trials:
-            outputs.file("--plot", args.plot / f"{path.stem}_wrist_frame.png")
-            outputs.file("--plot", args.plot / f"{path.stem}_link_lengths.png")
+            for figure in plot_paths(args.plot, path.stem):
+                outputs.file("--plot", figure)
     with outputs:
         names = options.finger_markers + options.hand_markers
         results, failed = [], []
@@ -180,11 +182,12 @@ def run(args: argparse.Namespace) -> int:
 
             write_results_json(args.json, results)
         if args.plot and results:
-            from estimate.plots import plot_link_lengths, plot_wrist_frame_trial
+            from estimate.plots import plot_link_lengths, plot_paths, plot_wrist_frame_trial
 
             for r in results:
-                plot_wrist_frame_trial(r, args.plot / f"{r.name}_wrist_frame.png")
-                plot_link_lengths(r, args.plot / f"{r.name}_link_lengths.png")
+                wrist_frame, link_lengths = plot_paths(args.plot, r.name)
+                plot_wrist_frame_trial(r, wrist_frame)
+                plot_link_lengths(r, link_lengths)
     for path in outputs.written:
         print(f"wrote {path}")
     if failed:

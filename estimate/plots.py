@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -127,3 +128,10 @@ def plot_link_lengths(result: TrialResult, path: str | Path) -> Path:
         fig.savefig(tmp, format="png")
     plt.close(fig)
     return Path(path)
+
+
+def plot_paths(folder: str | os.PathLike, trial: str) -> tuple[Path, Path]:
+    """The two figures of a trial in ``folder``: Fig. 3 (the finger in {w}) and the link
+    lengths, ``<trial>_wrist_frame.png`` and ``<trial>_link_lengths.png``."""
+    folder = Path(folder)
+    return folder / f"{trial}_wrist_frame.png", folder / f"{trial}_link_lengths.png"

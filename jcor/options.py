@@ -270,7 +270,7 @@ def add_option(
             raise ValueError(f"{flags[0]}: a field that defaults to True needs a --no-... flag")
         kwargs["action"] = "store_false" if value else "store_true"
         return parser.add_argument(*flags, default=value, help=help, **kwargs)
-    enum_cls = kwargs.pop("enum", None) or (type(value) if isinstance(value, enum.Enum) else None)
+    enum_cls = type(value) if isinstance(value, enum.Enum) else None
     if enum_cls is not None:
         # The converter checks the choices (argparse's own check would print enum reprs).
         allowed = list(kwargs.pop("choices", None) or enum_cls)

@@ -84,7 +84,9 @@ def output_set(command: str, out: Path, inputs=()):
     return outputs, work
 
 
-def run_and_report(scene, source: str, out: Path, args, outputs=None, work=None) -> int:
+def run_and_report(scene, source: str, out: Path, args, outputs, work: Path) -> int:
+    """Run the validation into ``work`` (the folder ``outputs`` swaps in for ``out``) and
+    print the summary; see :func:`output_set`."""
     from synth_render.validate import ValidationOptions, run_validation
     from synth_render.validation_report import write_report
 
@@ -94,8 +96,6 @@ def run_and_report(scene, source: str, out: Path, args, outputs=None, work=None)
         centroid_fit=args.centroid_fit,
         progress=not args.no_progress,
     )
-    if outputs is None:
-        outputs, work = output_set("validate", out)
     with outputs:  # built in ``work``, swapped in for ``out`` only when complete
         validation = run_validation(scene, work, options, scene_source=source)
         written = write_report(validation)
