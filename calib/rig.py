@@ -218,8 +218,8 @@ def check_rig_geometry(
     cams = [rig.camera(n) for n in names]
     for c in cams:
         t = np.asarray(c.cam_from_world.translation, dtype=float)
-        s = float(np.abs(t).max())  # |centre| = |t|, compared without overflow
-        if s > max_distance_mm or (s > 0 and np.linalg.norm(t / s) > max_distance_mm / s):
+        # |centre| = |t|; the norm cannot overflow once every component is within the limit
+        if np.abs(t).max() > max_distance_mm or np.linalg.norm(t) > max_distance_mm:
             raise JcorError(
                 f"camera {c.name}: its translation ({', '.join(f'{v:.4g}' for v in t)}) mm puts "
                 f"it more than {max_distance_mm:g} mm from the world origin, farther than any lab; "
