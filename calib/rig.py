@@ -40,6 +40,23 @@ class UpAxis(StrEnum):
     NONE = "none"
 
 
+MAX_FRAME_RATE_HZ = 1e6
+MAX_TIME_OFFSET_S = 3600.0
+
+
+def _number(value, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        try:
+            import numpy as np
+
+            if isinstance(value, np.integer | np.floating):
+                return float(value)
+        except ImportError:  # pragma: no cover
+            pass
+        raise ValueError(f"metadata {what}: expected a number, got {value!r}")
+    return float(value)
+
+
 def _frozen_map(value: Mapping | None, what: str) -> Mapping:
     if value is None:
         return MappingProxyType({})
@@ -68,6 +85,14 @@ class RigMetadata:
         Per-camera number of views (frames) used.
     wand_length_error_mean_mm, wand_length_error_sd_mm : float or None
         For a wand calibration: mean and sd of (measured − true) inter-marker distance, mm.
+    frame_rate_hz : float or None
+        The cameras' nominal frame rate, Hz (the unit of the time offsets in frames).
+    time_offset_s : mapping str -> float
+        Per camera, when it exposes its frames relative to the first camera, s: camera c's
+        frame number n is exposed at ``n / frame_rate_hz + time_offset_s[c]`` on the first
+        camera's clock (positive: later). A camera not listed has offset 0 (in sync).
+    time_offset_sd_s : mapping str -> float
+        The standard uncertainty of each measured offset, s.
     extra : mapping str -> TOML value
         Any other metadata key (e.g. anipose's ``adjusted`` and ``error``), kept for the round
         trip.
@@ -82,6 +107,9 @@ class RigMetadata:
     camera_views: Mapping[str, int] = field(default_factory=dict)
     wand_length_error_mean_mm: float | None = None
     wand_length_error_sd_mm: float | None = None
+    frame_rate_hz: float | None = None
+    time_offset_s: Mapping[str, float] = field(default_factory=dict)
+    time_offset_sd_s: Mapping[str, float] = field(default_factory=dict)
     extra: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -108,6 +136,32 @@ class RigMetadata:
         views = _frozen_map(self.camera_views, "camera_views")
         object.__setattr__(self, "camera_rms_px", {k: float(v) for k, v in rms.items()})
         object.__setattr__(self, "camera_views", {k: int(v) for k, v in views.items()})
+        if self.frame_rate_hz is not None:
+            rate = _number(self.frame_rate_hz, "frame_rate_hz")
+            if not 0.0 < rate <= MAX_FRAME_RATE_HZ:
+                raise ValueError(
+                    f"metadata frame_rate_hz: {rate!r} is not a frame rate; give the cameras' "
+                    f"rate in Hz (above 0, at most {MAX_FRAME_RATE_HZ:g})"
+                )
+            object.__setattr__(self, "frame_rate_hz", rate)
+        for key in ("time_offset_s", "time_offset_sd_s"):
+            given = _frozen_map(getattr(self, key), key)
+            table = {k: _number(v, f"{key}.{k}") for k, v in given.items()}
+            bad = {k: v for k, v in table.items() if not abs(v) <= MAX_TIME_OFFSET_S}
+            if bad or (key == "time_offset_sd_s" and any(v < 0 for v in table.values())):
+                k, v = next(iter(bad.items())) if bad else min(table.items(), key=lambda kv: kv[1])
+                raise ValueError(
+                    f"metadata {key}.{k}: {v!r} s is not a time offset (a finite number of "
+                    f"seconds within ±{MAX_TIME_OFFSET_S:g}"
+                    + (", not negative" if key == "time_offset_sd_s" else "")
+                    + "); measure it again with `jcor sync`"
+                )
+            object.__setattr__(self, key, table)
+        if self.time_offset_s and any(self.time_offset_s.values()) and self.frame_rate_hz is None:
+            raise ValueError(
+                "metadata time_offset_s: time offsets need the frame rate they were measured at "
+                "(frame_rate_hz)"
+            )
         object.__setattr__(self, "extra", dict(_frozen_map(self.extra, "extra")))
 
 
@@ -139,6 +193,24 @@ class Rig:
         if not isinstance(self.metadata, RigMetadata):
             raise ValueError("rig: metadata must be a RigMetadata")
         object.__setattr__(self, "cameras", cams)
+        meta = self.metadata
+        for key in ("time_offset_s", "time_offset_sd_s"):
+            unknown = sorted(set(getattr(meta, key)) - set(names))
+            if unknown:
+                raise ValueError(
+                    f"metadata {key}: no camera named {', '.join(map(repr, unknown))} in the rig "
+                    f"(its cameras are {', '.join(names)})"
+                )
+
+    def time_offset_s(self, name: str) -> float:
+        """When camera ``name`` exposes its frames relative to the first camera, s (0: in
+        sync; see :attr:`RigMetadata.time_offset_s`)."""
+        return float(self.metadata.time_offset_s.get(self.camera(name).name, 0.0))
+
+    @property
+    def synchronised(self) -> bool:
+        """Whether every camera exposes at the same instants (all time offsets 0)."""
+        return not any(self.metadata.time_offset_s.values())
 
     @property
     def names(self) -> tuple[str, ...]:

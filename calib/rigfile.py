@@ -20,8 +20,13 @@ TOML layout (one table per camera, then ``[metadata]``)::
     method = "board"
     rms_px = 0.12
 
+    frame_rate_hz = 120.0                     # with time offsets: the rate they refer to
+
     [metadata.camera_rms_px]
     cam0 = 0.11
+
+    [metadata.time_offset_s]                  # unsynchronised cameras (see jcor sync)
+    cam1 = 0.0033                             # cam1's frame n is exposed at n/rate + 0.0033 s
 
 The keys anipose writes are read as anipose means them, so an anipose file loads as is; keys
 anipose does not know are ignored by anipose.
@@ -72,7 +77,11 @@ _METADATA_FIELDS = (
     "camera_views",
     "wand_length_error_mean_mm",
     "wand_length_error_sd_mm",
+    "frame_rate_hz",
+    "time_offset_s",
+    "time_offset_sd_s",
 )
+_CAMERA_TABLES = ("camera_rms_px", "camera_views", "time_offset_s", "time_offset_sd_s")
 
 
 # ----------------------------------------------------------------------------------------
@@ -359,14 +368,13 @@ def _metadata_table(meta: RigMetadata) -> dict[str, object]:
     }
     if meta.method:
         out["method"] = meta.method
-    for key in ("rms_px", "wand_length_error_mean_mm", "wand_length_error_sd_mm"):
+    for key in ("rms_px", "wand_length_error_mean_mm", "wand_length_error_sd_mm", "frame_rate_hz"):
         v = getattr(meta, key)
         if v is not None:
             out[key] = v
-    if meta.camera_rms_px:
-        out["camera_rms_px"] = dict(meta.camera_rms_px)
-    if meta.camera_views:
-        out["camera_views"] = dict(meta.camera_views)
+    for key in _CAMERA_TABLES:
+        if getattr(meta, key):
+            out[key] = dict(getattr(meta, key))
     for k, v in meta.extra.items():
         if k in out or k in _METADATA_FIELDS:
             continue
@@ -385,8 +393,8 @@ def _metadata_from_table(table: Mapping, where: str) -> RigMetadata:
     elif kwargs["units"] != "mm":
         log.warning("%s: units are %r, not mm; jcor works in mm", where, kwargs["units"])
     kwargs["extra"] = {k: v for k, v in table.items() if k not in _METADATA_FIELDS}
-    for k in ("rms_px", "wand_length_error_mean_mm", "wand_length_error_sd_mm"):
-        if k in kwargs and not isinstance(kwargs[k], int | float):
+    for k in ("rms_px", "wand_length_error_mean_mm", "wand_length_error_sd_mm", "frame_rate_hz"):
+        if k in kwargs and (isinstance(kwargs[k], bool) or not isinstance(kwargs[k], int | float)):
             raise InputFileError(f"{where}.{k}: expected a number, got {kwargs[k]!r}")
     try:
         return RigMetadata(**kwargs)
@@ -472,10 +480,10 @@ def _write_filestorage(path: Path, rig: Rig) -> None:
             meta = rig.metadata
             fs.startWriteStruct("metadata", cv2.FileNode_MAP)
             for key, value in _metadata_table(meta).items():
-                if key in ("camera_rms_px", "camera_views"):
+                if key in _CAMERA_TABLES:
                     continue
                 _fs_write_metadata(fs, path, key, value)
-            for key in ("camera_rms_px", "camera_views"):
+            for key in _CAMERA_TABLES:
                 values = getattr(meta, key)
                 if values:
                     fs.startWriteStruct(key, cv2.FileNode_MAP)

@@ -225,3 +225,50 @@ def test_round_trip_property(seed, name, scale):
     back = rig_from_toml(rig_to_toml(rig))
     _assert_same(rig, back)
     assert back.names == (name,)
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".yaml", ".json", ".xml"])
+def test_time_offsets_round_trip(tmp_path, rng, suffix):
+    """The cameras' time offsets, their uncertainties and the rate they refer to survive every
+    format exactly."""
+    rig = _rig(rng)
+    meta = replace(
+        rig.metadata,
+        frame_rate_hz=119.88,
+        time_offset_s={"cam0": 0.0, "cam1": 0.4 / 119.88, "cam2": -1.3 / 119.88},
+        time_offset_sd_s={"cam1": 1.5e-4, "cam2": 2.25e-4},
+    )
+    rig = replace(rig, metadata=meta)
+    back = read_rig(write_rig(tmp_path / f"rig{suffix}", rig))
+    assert back.metadata.frame_rate_hz == 119.88
+    assert back.metadata.time_offset_s == meta.time_offset_s
+    assert back.metadata.time_offset_sd_s == meta.time_offset_sd_s
+    assert back.time_offset_s("cam2") == -1.3 / 119.88 and not back.synchronised
+    assert back.metadata.extra == rig.metadata.extra
+
+
+@pytest.mark.parametrize(
+    ("meta", "match"),
+    [
+        ("frame_rate_hz = -120.0", "frame_rate_hz.*not a frame rate"),
+        ('frame_rate_hz = "fast"', "frame_rate_hz: expected a number"),
+        ("frame_rate_hz = 120.0\n[metadata.time_offset_s]\ncamX = 0.01", "no camera named 'camX'"),
+        ("frame_rate_hz = 120.0\n[metadata.time_offset_s]\nB = inf", "B: inf s is not a time"),
+        ("frame_rate_hz = 120.0\n[metadata.time_offset_s]\nB = true", "expected a number"),
+        ("[metadata.time_offset_s]\nB = 0.01", "need the frame rate"),
+        ("frame_rate_hz = 120.0\n[metadata.time_offset_sd_s]\nB = -0.01", "not negative"),
+    ],
+)
+def test_bad_time_offsets_name_the_key(tmp_path, meta, match):
+    path = tmp_path / "rig.toml"
+    path.write_text(ANIPOSE + meta + "\n")
+    with pytest.raises(InputFileError, match=match) as info:
+        read_rig(path)
+    assert str(path) in str(info.value)
+    assert read_rig(_write(tmp_path, ANIPOSE)).synchronised
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "plain.toml"
+    path.write_text(text)
+    return path
