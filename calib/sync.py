@@ -1,0 +1,483 @@
+"""Time offsets between unsynchronised cameras, measured from moving markers.
+
+Camera c exposes its frame k at ``times[c][k] + offset[c]`` on the reference (first) camera's
+clock; ``times`` are what the capture says (frame number / rate, or its timestamps) and the
+offsets are unknown. A point seen by two cameras at one instant lies on the epipolar line of
+its image in the other camera; seen at different instants, a moving point is off that line by
+its motion across it during the offset. So for every pair of cameras (i, j) and a trial
+relative offset d = offset[j] − offset[i], camera j's 2D tracks are resampled
+(:mod:`calib.timing`) at camera i's instants shifted by d, and the residual is the robust RMS
+over every observed point of i of its symmetric epipolar distance to the nearest point of j
+(px, each distance capped at ``truncate_px`` so that points without a partner, or matched to
+the wrong partner, weigh no more than that). No correspondence is needed: the markers need not
+be labelled.
+
+The residual is evaluated over whole frames within ``±max_offset_frames`` (the coarse search),
+then on a fine grid around the best whole frame, and its minimum is refined by Brent's method
+(the sub-frame offset). The uncertainty of each pair's offset is a delete-one-block jackknife
+over ``blocks`` contiguous stretches of time (the residuals of one stretch are correlated, so
+it is honest where a formula over frames would not be). The pairs' offsets are combined by
+weighted least squares into one offset per camera, the reference camera's 0, with its standard
+uncertainty. Each camera's residual against its own offset (the others held at theirs) is kept
+as a curve (:attr:`SyncResult.curves`, drawn by :func:`plot_sync_curves`).
+
+The offsets can only be seen where markers move across the epipolar lines: a wand waved through
+the volume, or a trial. A capture without motion is refused.
+
+Shapes: per camera ``(F_c, N_c, 2)`` distorted pixels (NaN where missing) and ``(F_c,)`` s.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from calib.camera import Camera
+from calib.rig import Rig
+from calib.timing import resample, resampled_points
+from jcor.errors import JcorError
+from jcor.options import POSITIVE, at_least, check_ranges
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "PairOffset",
+    "SyncCurve",
+    "SyncOptions",
+    "SyncResult",
+    "estimate_offsets",
+    "plot_sync_curves",
+    "synchronise",
+]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SyncOptions:
+    """Choices of :func:`estimate_offsets`.
+
+    Attributes
+    ----------
+    max_offset_frames : float
+        The coarse search covers relative offsets of up to this many frames either way.
+    truncate_px : float
+        Epipolar distances are capped here (px) in the residual.
+    fine_range_frames, fine_step_frames : float
+        The fine grid around the best whole frame.
+    blocks : int
+        Stretches of time of the jackknife.
+    min_points : int
+        Observations (point and partner within ``truncate_px``) a pair needs at its best
+        offset to count.
+    min_depth : float
+        The residual curve must rise from its minimum by this fraction of the cap within
+        ±``fine_range_frames``, or the pair is taken to show no motion.
+    """
+
+    max_offset_frames: float = field(default=30.0, metadata={"range": POSITIVE})
+    truncate_px: float = field(default=5.0, metadata={"range": POSITIVE})
+    fine_range_frames: float = field(default=1.5, metadata={"range": POSITIVE})
+    fine_step_frames: float = field(default=0.02, metadata={"range": POSITIVE})
+    blocks: int = field(default=10, metadata={"range": at_least(3)})
+    min_points: int = field(default=50, metadata={"range": at_least(1)})
+    min_depth: float = field(default=0.05, metadata={"range": POSITIVE})
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
+
+
+@dataclass(frozen=True)
+class PairOffset:
+    """The relative offset of two cameras, frames: ``offset[j] − offset[i]``."""
+
+    i: int
+    j: int
+    offset_frames: float
+    sd_frames: float
+    n_points: int
+    residual_px: float
+
+
+@dataclass(frozen=True)
+class SyncCurve:
+    """One camera's residual against its offset (the others held at theirs).
+
+    ``offsets_frames``/``residual_px``: whole frames over the search range;
+    ``fine_offsets_frames``/``fine_residual_px``: the fine grid around the estimate.
+    """
+
+    camera: str
+    offsets_frames: np.ndarray
+    residual_px: np.ndarray
+    fine_offsets_frames: np.ndarray
+    fine_residual_px: np.ndarray
+
+
+@dataclass(frozen=True)
+class SyncResult:
+    """Per-camera time offsets relative to the first camera.
+
+    Attributes
+    ----------
+    names : tuple of str
+    rate_hz : float
+        The frame rate that gives frames their duration.
+    offset_frames, sd_frames : (C,) float
+        Offset and its standard uncertainty, frames (the first camera's 0 ± 0).
+    residual_px : (C,) float
+        Each camera's robust RMS epipolar residual at the offsets.
+    pairs : tuple of PairOffset
+    curves : tuple of SyncCurve
+    """
+
+    names: tuple[str, ...]
+    rate_hz: float
+    offset_frames: np.ndarray
+    sd_frames: np.ndarray
+    residual_px: np.ndarray
+    pairs: tuple[PairOffset, ...]
+    curves: tuple[SyncCurve, ...]
+
+    @property
+    def offset_s(self) -> np.ndarray:
+        return self.offset_frames / self.rate_hz
+
+    @property
+    def sd_s(self) -> np.ndarray:
+        return self.sd_frames / self.rate_hz
+
+    def applied_to(self, rig: Rig) -> Rig:
+        """``rig`` with these offsets (s) and the rate in its metadata."""
+        meta = replace(
+            rig.metadata,
+            frame_rate_hz=self.rate_hz,
+            time_offset_s={n: float(v) for n, v in zip(self.names, self.offset_s, strict=True)},
+            time_offset_sd_s={n: float(v) for n, v in zip(self.names, self.sd_s, strict=True)},
+        )
+        return replace(rig, metadata=meta)
+
+    def format(self) -> str:
+        """A table: camera, offset in frames and ms with uncertainties, residual."""
+        lines = [
+            f"{'camera':<12} {'offset (frames)':>18} {'offset (ms)':>18} {'residual (px)':>14}"
+        ]
+        for n, o, s, r in zip(
+            self.names, self.offset_frames, self.sd_frames, self.residual_px, strict=True
+        ):
+            ms, sms = 1000 * o / self.rate_hz, 1000 * s / self.rate_hz
+            lines.append(f"{n:<12} {o:>+9.3f} ± {s:<6.3f} {ms:>+9.3f} ± {sms:<6.3f} {r:>14.3f}")
+        lines.append(f"(at {self.rate_hz:g} Hz; offsets relative to camera {self.names[0]})")
+        return "\n".join(lines)
+
+
+class _Pair:
+    """The residual of cameras i and j against their relative offset."""
+
+    def __init__(self, ci: Camera, cj: Camera, xi, ti, xj, tj, truncate_px: float) -> None:
+        Ri, ti_ = ci.cam_from_world.rotation, ci.cam_from_world.translation
+        Rj, tj_ = cj.cam_from_world.rotation, cj.cam_from_world.translation
+        R = Rj @ Ri.T
+        t = tj_ - R @ ti_
+        tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+        self.E = tx @ R  # x_j^T E x_i = 0 (normalised coordinates)
+        self.fi = 0.5 * (ci.K[0, 0] + ci.K[1, 1])
+        self.fj = 0.5 * (cj.K[0, 0] + cj.K[1, 1])
+        self.xi = _homogeneous(ci, xi)  # (Fi, Ni, 3)
+        self.uj = _normalised(cj, xj)  # (Fj, Nj, 2)
+        self.ti, self.tj = ti, tj
+        self.cap2 = truncate_px**2
+
+    def terms(self, d_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per frame of i: the sum of capped squared distances (px²) and their count, with j
+        resampled at i's instants shifted by ``d_s``."""
+        uj = resample(self.uj, self.tj, self.ti - d_s)  # (Fi, Nj, 2)
+        xj = np.concatenate([uj, np.ones((*uj.shape[:2], 1))], axis=-1)
+        li = np.einsum("ab,fnb->fna", self.E, self.xi)  # lines in j of i's points
+        lj = np.einsum("ba,fmb->fma", self.E, xj)  # lines in i of j's points (E^T x_j)
+        num = np.abs(np.einsum("fna,fma->fnm", self.xi, lj))  # |x_j^T E x_i|
+        di = num / np.linalg.norm(lj[..., :2], axis=-1)[:, None, :] * self.fi
+        dj = num / np.linalg.norm(li[..., :2], axis=-1)[:, :, None] * self.fj
+        d2 = 0.5 * (di**2 + dj**2)  # (Fi, Ni, Nj)
+        d2 = np.where(np.isfinite(d2), d2, np.inf)
+        best = d2.min(axis=2, initial=np.inf)
+        seen = np.isfinite(self.xi[..., 0]) & np.isfinite(uj[..., 0]).any(axis=1)[:, None]
+        best = np.where(seen, np.minimum(best, self.cap2), 0.0)
+        return best.sum(axis=1), seen.sum(axis=1)
+
+    def residual(self, d_s: float, keep: np.ndarray | None = None) -> tuple[float, int]:
+        s, n = self.terms(d_s)
+        if keep is not None:
+            s, n = s[keep], n[keep]
+        total = int(n.sum())
+        return (float(np.sqrt(s.sum() / total)) if total else np.nan), total
+
+
+def _normalised(cam: Camera, px) -> np.ndarray:
+    p = np.asarray(px, dtype=np.float64)
+    flat = p.reshape(-1, 2)
+    return cam.undistort(flat).reshape(p.shape)
+
+
+def _homogeneous(cam: Camera, px) -> np.ndarray:
+    u = _normalised(cam, px)
+    return np.concatenate([u, np.ones((*u.shape[:2], 1))], axis=-1)
+
+
+def _minimise(f, lo: float, hi: float) -> float:
+    from scipy.optimize import minimize_scalar
+
+    r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-5})
+    return float(r.x)
+
+
+def _pair_offset(pair: _Pair, i: int, j: int, names, rate: float, opt: SyncOptions):
+    """(PairOffset or None, why not) for one pair of cameras, in frames."""
+    M = int(np.floor(opt.max_offset_frames))
+    coarse = np.arange(-M, M + 1, dtype=float)
+    res = np.array([pair.residual(m / rate) for m in coarse], dtype=object)
+    r = np.array([v[0] for v in res], dtype=float)
+    n = np.array([v[1] for v in res])
+    r = np.where(n >= opt.min_points, r, np.nan)
+    if not np.isfinite(r).any():
+        return None, f"fewer than {opt.min_points} points seen by both at any offset"
+    m0 = coarse[int(np.nanargmin(r))]
+    fine = np.arange(
+        m0 - opt.fine_range_frames, m0 + opt.fine_range_frames + 1e-9, opt.fine_step_frames
+    )
+    rf = np.array([pair.residual(d / rate)[0] for d in fine])
+    k = int(np.nanargmin(rf))
+    lo = fine[max(k - 1, 0)]
+    hi = fine[min(k + 1, len(fine) - 1)]
+    best = _minimise(lambda d: pair.residual(d / rate)[0], lo, hi)
+    r_best, n_best = pair.residual(best / rate)
+    cap = np.sqrt(pair.cap2)
+    depth = (np.nanmax(rf) - r_best) / cap
+    if depth < opt.min_depth:
+        return None, (
+            f"the residual barely changes with the offset ({r_best:.2f} px at best, at most "
+            f"{np.nanmax(rf):.2f} px within ±{opt.fine_range_frames:g} frames): the markers do "
+            "not move across the epipolar lines"
+        )
+    if abs(m0) >= M:
+        log.warning(
+            "cameras %s and %s: the best whole-frame offset (%+d) is at the end of the search "
+            "range; the true offset may be beyond it (raise the maximum offset)",
+            names[i],
+            names[j],
+            int(m0),
+        )
+    # jackknife over contiguous stretches of i's frames
+    Fi = len(pair.ti)
+    edges = np.linspace(0, Fi, opt.blocks + 1).astype(int)
+    est = []
+    for b in range(opt.blocks):
+        keep = np.ones(Fi, bool)
+        keep[edges[b] : edges[b + 1]] = False
+        est.append(
+            _minimise(
+                lambda d, keep=keep: pair.residual(d / rate, keep)[0],
+                best - 3 * opt.fine_step_frames,
+                best + 3 * opt.fine_step_frames,
+            )
+        )
+    est = np.array(est)
+    B = len(est)
+    sd = float(np.sqrt((B - 1) / B * np.sum((est - est.mean()) ** 2)))
+    return PairOffset(i, j, best, sd, n_best, r_best), ""
+
+
+_SD_FLOOR_FRAMES = 1e-4
+
+
+def estimate_offsets(
+    cameras: Sequence[Camera],
+    points: Sequence[np.ndarray],
+    times: Sequence[np.ndarray],
+    rate_hz: float,
+    options: SyncOptions | None = None,
+) -> SyncResult:
+    """Each camera's time offset relative to the first, from moving 2D points.
+
+    Parameters
+    ----------
+    cameras : sequence (C) of Camera
+        Calibrated (poses in one world).
+    points : sequence (C) of (F_c, N_c, 2) float
+        Per camera, the distorted pixels of its 2D tracks (labelled points or linked blobs,
+        :func:`calib.timing.link_points`), NaN where missing.
+    times : sequence (C) of (F_c,) float
+        When each frame was exposed by the camera's own account, s.
+    rate_hz : float
+    options : SyncOptions
+
+    Raises
+    ------
+    JcorError
+        Naming the camera: one whose points never share an instant with another camera's
+        while moving across the epipolar lines.
+    """
+    opt = options or SyncOptions()
+    C = len(cameras)
+    names = tuple(c.name for c in cameras)
+    if C < 2:
+        raise JcorError("time offsets need at least two cameras")
+    if not (len(points) == len(times) == C):
+        raise ValueError("cameras, points and times: one per camera")
+    pts = [np.asarray(p, dtype=np.float64) for p in points]
+    tms = [np.asarray(t, dtype=np.float64) for t in times]
+    pairs: dict[tuple[int, int], _Pair] = {}
+    found: list[PairOffset] = []
+    why: dict[tuple[int, int], str] = {}
+    for i in range(C):
+        for j in range(i + 1, C):
+            pair = _Pair(cameras[i], cameras[j], pts[i], tms[i], pts[j], tms[j], opt.truncate_px)
+            pairs[(i, j)] = pair
+            po, reason = _pair_offset(pair, i, j, names, rate_hz, opt)
+            if po is None:
+                why[(i, j)] = reason
+                log.info("cameras %s and %s: no offset (%s)", names[i], names[j], reason)
+            else:
+                found.append(po)
+                log.info(
+                    "cameras %s -> %s: %+.3f ± %.3f frames (%d points, %.3f px)",
+                    names[i],
+                    names[j],
+                    po.offset_frames,
+                    po.sd_frames,
+                    po.n_points,
+                    po.residual_px,
+                )
+    offsets, sd = _combine(found, C, names, why)
+    curves, residual = _curves(pairs, offsets, rate_hz, names, opt)
+    return SyncResult(names, float(rate_hz), offsets, sd, residual, tuple(found), curves)
+
+
+def _combine(found, C: int, names, why) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted least squares of the pairs' offsets, the first camera's fixed at 0."""
+    linked = {0}
+    grew = True
+    while grew:
+        grew = False
+        for p in found:
+            if (p.i in linked) != (p.j in linked):
+                linked |= {p.i, p.j}
+                grew = True
+    lost = [c for c in range(C) if c not in linked]
+    if lost:
+        reasons = sorted({r for (i, j), r in why.items() if i in lost or j in lost})
+        raise JcorError(
+            f"camera{'s' if len(lost) > 1 else ''} {', '.join(names[c] for c in lost)}: no time "
+            f"offset to the other cameras could be measured ({'; '.join(reasons)}); film "
+            "markers moving through the volume the cameras share (wave the wand), and check "
+            "that the rig belongs to this capture"
+        )
+    A = np.zeros((len(found), C - 1))
+    b = np.zeros(len(found))
+    w = np.zeros(len(found))
+    for r, p in enumerate(found):
+        if p.j > 0:
+            A[r, p.j - 1] += 1.0
+        if p.i > 0:
+            A[r, p.i - 1] -= 1.0
+        b[r] = p.offset_frames
+        w[r] = 1.0 / max(p.sd_frames, _SD_FLOOR_FRAMES) ** 2
+    N = A.T @ (w[:, None] * A)
+    cov = np.linalg.inv(N)
+    x = cov @ (A.T @ (w * b))
+    # the pairs' scatter about the solution scales the uncertainty when it exceeds theirs
+    dof = len(found) - (C - 1)
+    if dof > 0:
+        chi2 = float(np.sum(w * (A @ x - b) ** 2)) / dof
+        cov = cov * max(1.0, chi2)
+    offsets = np.concatenate([[0.0], x])
+    sd = np.concatenate([[0.0], np.sqrt(np.diag(cov))])
+    return offsets, sd
+
+
+def _curves(pairs, offsets, rate, names, opt: SyncOptions):
+    """Each camera's residual against its own offset, the others at theirs."""
+    C = len(names)
+    M = int(np.floor(opt.max_offset_frames))
+    curves, residual = [], np.zeros(C)
+
+    def pooled(c: int, delta: float) -> float:
+        s_tot, n_tot = 0.0, 0
+        for (i, j), pair in pairs.items():
+            if c == i:
+                d = offsets[j] - delta
+            elif c == j:
+                d = delta - offsets[i]
+            else:
+                continue
+            s, n = pair.terms(d / rate)
+            s_tot += float(s.sum())
+            n_tot += int(n.sum())
+        return float(np.sqrt(s_tot / n_tot)) if n_tot else np.nan
+
+    for c in range(C):
+        coarse = np.arange(np.round(offsets[c]) - M, np.round(offsets[c]) + M + 1, dtype=float)
+        fine = np.arange(
+            offsets[c] - opt.fine_range_frames,
+            offsets[c] + opt.fine_range_frames + 1e-9,
+            opt.fine_step_frames,
+        )
+        curves.append(
+            SyncCurve(
+                names[c],
+                coarse,
+                np.array([pooled(c, d) for d in coarse]),
+                fine,
+                np.array([pooled(c, d) for d in fine]),
+            )
+        )
+        residual[c] = pooled(c, offsets[c])
+    return tuple(curves), residual
+
+
+def synchronise(points, times, offsets_s, at=None) -> tuple[np.ndarray, np.ndarray]:
+    """Labelled observations (C, F, N, D) of cameras exposed at ``times`` (C, F) +
+    ``offsets_s`` (C,) resampled at the reference instants ``at`` (default the first camera's:
+    ``times[0] + offsets_s[0]``). Returns (points (C, F', N, D), at (F',))."""
+    tt = np.asarray(times, dtype=np.float64) + np.asarray(offsets_s, dtype=np.float64)[:, None]
+    ref = tt[0] if at is None else np.asarray(at, dtype=np.float64)
+    return resampled_points(points, tt, ref), ref
+
+
+def plot_sync_curves(result: SyncResult, path, *, title: str | None = None):
+    """Draw each camera's residual against its offset (whole frames above, the fine grid
+    below, the estimate ± 2 sd shaded) to ``path`` (PNG), atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from jcor.fileio import atomic_path
+
+    C = len(result.names)
+    fig, axes = plt.subplots(2, C, figsize=(3.2 * C, 5.4), squeeze=False, constrained_layout=True)
+    for c, curve in enumerate(result.curves):
+        o, s = result.offset_frames[c], result.sd_frames[c]
+        top, bottom = axes[0, c], axes[1, c]
+        top.plot(curve.offsets_frames, curve.residual_px, "o-", ms=2.5, lw=1, color="0.3")
+        top.axvline(o, color="tab:red", lw=1)
+        top.set_title(f"{curve.camera}: {o:+.3f} ± {s:.3f} frames", fontsize=9)
+        top.set_xlabel("offset (frames)")
+        bottom.plot(curve.fine_offsets_frames, curve.fine_residual_px, "-", lw=1.2, color="0.2")
+        bottom.axvspan(o - 2 * s, o + 2 * s, color="tab:red", alpha=0.25, lw=0)
+        bottom.axvline(o, color="tab:red", lw=1)
+        bottom.set_xlabel("offset (frames)")
+        if c == 0:
+            top.set_ylabel("epipolar residual (px)")
+            bottom.set_ylabel("epipolar residual (px)")
+    fig.suptitle(
+        title
+        or f"Residual against each camera's time offset ({result.rate_hz:g} Hz, relative to "
+        f"{result.names[0]})",
+        fontsize=10,
+    )
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
