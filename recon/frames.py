@@ -20,6 +20,14 @@ common range are left out with a warning (an error with ``strict=True``); camera
 ranges do not overlap are refused. Frame ``k`` of the capture (0-based, what
 :meth:`CameraStream.iter_frames` yields) is frame number ``frame_numbers[k]``.
 
+Frame times (:mod:`recon.timestamps`): a capture carries the capture time of each camera's
+frames when a file gives them (a timestamps table for all cameras, named by ``timestamps`` or
+found as ``timestamps.csv`` in the capture folder; or one ``<camera>.csv`` per camera), or, for
+a capture of videos only, from the videos' containers. With a timestamps table a video's k-th
+frame takes the table's k-th ``sync_index`` of that camera as its frame number (a camera without
+a row for a ``sync_index`` dropped that frame: a gap). :attr:`Capture.times` gives them per
+camera and frame, :attr:`Capture.clock` whether they compare across cameras.
+
 Frames are read lazily. A frame that cannot be used is skipped and recorded as a
 :class:`SkippedFrame` (camera, frame, file, reason); the other cameras' frames are still used.
 So is a frame number a camera has no image for ("no image for frame 57"), a file that
@@ -36,7 +44,7 @@ import logging
 import os
 import re
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from pathlib import Path
 
@@ -44,12 +52,15 @@ import numpy as np
 
 from jcor.errors import InputFileError, JcorError
 from jcor.names import check_path_name
+from recon.timestamps import CameraTimes, Clock, TimesKind, check_array_times, container_times
+from recon.timestamps import file_times as _file_times
 
 log = logging.getLogger(__name__)
 
 __all__ = [
     "GAP_REASON",
     "IMAGE_SUFFIXES",
+    "VIDEO_GAP_REASON",
     "VIDEO_SUFFIXES",
     "CameraStream",
     "Capture",
@@ -72,6 +83,8 @@ class SourceKind(StrEnum):
 
 
 GAP_REASON = "no image of this frame number in the camera's folder"
+VIDEO_GAP_REASON = "no video frame of this frame number (the camera dropped it)"
+_GAP_REASONS = (GAP_REASON, VIDEO_GAP_REASON)
 
 
 @dataclass(frozen=True)
@@ -81,7 +94,7 @@ class SkippedFrame:
     ``frame`` is the capture's frame index (0-based, as :meth:`CameraStream.iter_frames`
     yields it); ``number`` its frame number (see :attr:`Capture.frame_numbers`), None when
     unknown. A frame number the camera has no image for has ``path`` None and the reason
-    :data:`GAP_REASON` (:attr:`is_gap`).
+    :data:`GAP_REASON` (:data:`VIDEO_GAP_REASON` for a video that dropped it; :attr:`is_gap`).
     """
 
     camera: str
@@ -93,7 +106,7 @@ class SkippedFrame:
     @property
     def is_gap(self) -> bool:
         """Whether the camera has no image of this frame number."""
-        return self.path is None and self.reason == GAP_REASON
+        return self.path is None and self.reason in _GAP_REASONS
 
     def __str__(self) -> str:
         where = f" ({self.path})" if self.path is not None else ""
@@ -198,10 +211,25 @@ class CameraStream:
     arrays : sequence of arrays or None
         In-memory frames (``kind == ARRAYS``).
     numbers : tuple of int
-        The frame number of each entry of ``files`` (empty for videos and arrays).
+        The frame number of each entry of ``files``, or of each frame of a video whose frame
+        numbers a timestamps table gives (empty for other videos and arrays).
     offset : int
-        For videos and arrays: the stream's own index of the capture's first frame (their frames
-        are numbered 0, 1, ...).
+        For videos and arrays numbered 0, 1, ...: the stream's own index of the capture's first
+        frame.
+    video_frames : tuple of int or None
+        For a video whose frame numbers a timestamps table gives, in a :class:`Capture`: the
+        video's own frame index of each frame of the timeline, None where the camera dropped
+        that frame (a gap). Empty otherwise.
+    times : (n_frames,) float64 or None
+        In a :class:`Capture`: the capture time of each frame of the timeline, s; NaN where
+        the camera has no frame (a gap). None when the capture has no times.
+    clock : Clock or None
+        What ``times`` are on: ``"common"``, one clock shared by the cameras, or ``"own"``, the
+        camera's own clock (they give the spacing of its frames, not its offset from the
+        others). None without times.
+    times_source : Path or None
+        The file the times come from (the video itself for container times).
+    times_kind : TimesKind or None
     """
 
     name: str
@@ -212,6 +240,11 @@ class CameraStream:
     arrays: Sequence[np.ndarray] | None = None
     numbers: tuple[int, ...] = ()
     offset: int = 0
+    video_frames: tuple[int | None, ...] = ()
+    times: np.ndarray | None = field(default=None, compare=False, repr=False)
+    clock: Clock | None = None
+    times_source: Path | None = None
+    times_kind: TimesKind | None = None
 
     @property
     def frame_range(self) -> tuple[int, int] | None:
@@ -253,27 +286,47 @@ class CameraStream:
     def _iter_video(self, start: int, stop: int):
         import cv2
 
+        if self.video_frames:  # frame numbers from a timestamps table; None: dropped
+            index = list(self.video_frames[start:stop])
+            number = [self.numbers[k] for k in range(start, stop)]
+        else:
+            index = [k + self.offset for k in range(start, stop)]
+            number = index
         cap = cv2.VideoCapture(str(self.path))
-        off = self.offset
         try:
             if not cap.isOpened():
                 raise InputFileError(f"camera {self.name}: cannot open video {self.path}")
-            if start + off > 0:
-                cap.set(cv2.CAP_PROP_POS_FRAMES, start + off)
-            for k in range(start, stop):
-                ok, img = cap.read()
+            first = next((i for i in index if i is not None), None)
+            if first is not None and first > 0:
+                cap.set(cv2.CAP_PROP_POS_FRAMES, first)
+            pos = first
+            for j, (i, n) in enumerate(zip(index, number, strict=True)):
+                k = start + j
+                if i is None:
+                    yield k, None, SkippedFrame(self.name, k, None, VIDEO_GAP_REASON, n)
+                    continue
+                ok = True
+                while ok and pos < i:  # frames of the video outside the timeline
+                    ok = cap.grab()
+                    pos += 1
+                ok, img = cap.read() if ok else (False, None)
+                pos += 1
                 if not ok or img is None:
                     yield (
                         k,
                         None,
-                        SkippedFrame(self.name, k, self.path, "video frame unreadable", k + off),
+                        SkippedFrame(self.name, k, self.path, "video frame unreadable", n),
                     )
                     # A broken stream does not recover: record the rest too.
-                    for m in range(k + 1, stop):
+                    for m in range(j + 1, len(index)):
+                        if index[m] is None:
+                            why, where = VIDEO_GAP_REASON, None
+                        else:
+                            why, where = "video ended early", self.path
                         yield (
-                            m,
+                            start + m,
                             None,
-                            SkippedFrame(self.name, m, self.path, "video ended early", m + off),
+                            SkippedFrame(self.name, start + m, where, why, number[m]),
                         )
                     return
                 yield k, img, None
@@ -296,6 +349,9 @@ class Capture:
     root : Path or None
     first_number : int
         The frame number of the capture's first frame.
+
+    Frame times, when the capture has them, are in each stream (:attr:`CameraStream.times`);
+    :attr:`times`, :attr:`clock` and :attr:`time_spread_s` gather them.
     """
 
     streams: tuple[CameraStream, ...]
@@ -313,10 +369,61 @@ class Capture:
         """Per camera with gaps, the frame numbers of the timeline it has no image of."""
         out = {}
         for s in self.streams:
-            missing = tuple(self.first_number + k for k, f in enumerate(s.files) if f is None)
+            held = s.files if s.kind is SourceKind.IMAGES else s.video_frames
+            missing = tuple(self.first_number + k for k, f in enumerate(held) if f is None)
             if missing:
                 out[s.name] = missing
         return out
+
+    @property
+    def times(self) -> np.ndarray | None:
+        """(C, T) float64: the capture time of each camera's frame of the timeline, s.
+
+        NaN where a camera has no frame (a gap). None when the capture has no times. Compare
+        them across cameras only when :attr:`clock` is ``"common"``.
+        """
+        if not self.streams or any(s.times is None for s in self.streams):
+            return None
+        out = np.stack([np.asarray(s.times, np.float64) for s in self.streams])
+        out.flags.writeable = False
+        return out
+
+    @property
+    def clock(self) -> Clock | None:
+        """``"common"`` when every camera's times are on one shared clock; ``"own"`` when some
+        camera's are on its own clock (their offsets from the others are unknown); None
+        without times."""
+        if self.times is None:
+            return None
+        if all(s.clock is Clock.COMMON for s in self.streams):
+            return Clock.COMMON
+        return Clock.OWN
+
+    @property
+    def time_spread_s(self) -> np.ndarray:
+        """(T,) float64: per frame, the latest minus the earliest camera's time, s.
+
+        Over the cameras whose times are on the common clock and that have that frame; NaN
+        where fewer than two do (and everywhere without times).
+        """
+        T = self.n_frames
+        rows = [
+            np.asarray(s.times, np.float64)
+            for s in self.streams
+            if s.times is not None and s.clock is Clock.COMMON
+        ]
+        if len(rows) < 2:
+            return np.full(T, np.nan)
+        t = np.stack(rows)
+        ok = np.isfinite(t)
+        hi = np.where(ok, t, -np.inf).max(axis=0)
+        lo = np.where(ok, t, np.inf).min(axis=0)
+        return np.where(ok.sum(axis=0) >= 2, hi - lo, np.nan)
+
+    @property
+    def time_sources(self) -> dict[str, Path | None]:
+        """Per camera with times, the file they come from (the video for container times)."""
+        return {s.name: s.times_source for s in self.streams if s.times is not None}
 
     @property
     def frame_numbers(self) -> np.ndarray:
@@ -325,14 +432,53 @@ class Capture:
 
     @classmethod
     def from_arrays(
-        cls, frames: Mapping[str, Sequence[np.ndarray]], *, strict: bool = False
+        cls,
+        frames: Mapping[str, Sequence[np.ndarray]],
+        *,
+        strict: bool = False,
+        times: Mapping[str, Sequence[float]] | None = None,
+        clock: Clock | str = Clock.COMMON,
     ) -> Capture:
-        """An in-memory capture: camera name -> sequence of images (for tests, benchmarks)."""
+        """An in-memory capture: camera name -> sequence of images (for tests, benchmarks).
+
+        Parameters
+        ----------
+        frames : mapping of str -> sequence of (H, W) or (H, W, 3) arrays
+        strict : bool
+            As :func:`open_capture`.
+        times : mapping of str -> (F,) float, optional
+            Per camera, the capture time of each of its frames, s: finite and increasing.
+        clock : Clock or str
+            The clock ``times`` are on (``"common"`` or ``"own"``).
+
+        Raises
+        ------
+        ValueError
+            Times missing for a camera, of another length than its frames, not finite or not
+            increasing; a clock that is neither.
+        """
         streams = tuple(
             CameraStream(name, SourceKind.ARRAYS, None, (), len(seq), seq)
             for name, seq in frames.items()
         )
-        return cls._common(streams, None, strict)
+        cap = cls._common(streams, None, strict)
+        if times is None:
+            return cap
+        clock = Clock(clock)
+        checked = check_array_times(times, {s.name: s.n_frames for s in streams})
+        given = {
+            name: CameraTimes(
+                name,
+                np.arange(t.size, dtype=np.int64),
+                t,
+                clock,
+                TimesKind.ARRAYS,
+                None,
+                np.arange(1, t.size + 1, dtype=np.int64),
+            )
+            for name, t in checked.items()
+        }
+        return _with_times(cap, given)
 
     @classmethod
     def _common(cls, streams, root, strict: bool) -> Capture:
@@ -396,13 +542,76 @@ class Capture:
                         _shown(number_ranges(missing).split(", ")),
                     )
                 s = replace(s, files=tuple(files), n_frames=T, numbers=tuple(range(lo, hi + 1)))
+            elif s.numbers:  # a video numbered by a timestamps table
+                index = {n: i for i, n in enumerate(s.numbers)}
+                frames = tuple(index.get(n) for n in range(lo, hi + 1))
+                dropped = [lo + k for k, i in enumerate(frames) if i is None]
+                if dropped:
+                    log.warning(
+                        "camera %s: no video frame of %d frame number(s) in %d-%d (%s); the "
+                        "camera dropped them: gaps in this camera only",
+                        s.name,
+                        len(dropped),
+                        lo,
+                        hi,
+                        _shown(number_ranges(dropped).split(", ")),
+                    )
+                s = replace(s, video_frames=frames, n_frames=T, numbers=tuple(range(lo, hi + 1)))
             else:
                 s = replace(s, offset=lo)
             out.append(s)
         return cls(tuple(out), T, counts, root, lo)
 
 
-def _video_frame_count(path: Path, name: str) -> int:
+def _with_times(cap: Capture, given: Mapping[str, CameraTimes]) -> Capture:
+    """``cap`` with each stream's times on the timeline, from ``given`` (camera -> times).
+
+    Raises
+    ------
+    InputFileError
+        When a frame a camera has (an image or a video frame) has no time.
+    """
+    lo = cap.first_number
+    numbers = np.arange(lo, lo + cap.n_frames, dtype=np.int64)
+    out = []
+    for s in cap.streams:
+        ct = given[s.name]
+        if s.kind is SourceKind.IMAGES:
+            present = np.array([f is not None for f in s.files], bool)
+        elif s.video_frames:
+            present = np.array([i is not None for i in s.video_frames], bool)
+        else:
+            present = np.ones(cap.n_frames, bool)
+        at = np.searchsorted(ct.numbers, numbers)
+        at_c = np.minimum(at, max(ct.numbers.size - 1, 0))
+        found = (at < ct.numbers.size) & (ct.numbers[at_c] == numbers)
+        lacking = np.flatnonzero(present & ~found)
+        if lacking.size:
+            shown = [str(int(numbers[k])) for k in lacking]
+            if s.kind is SourceKind.IMAGES:
+                names = [s.files[k].name for k in lacking[:_SHOWN]]
+                what = f"image(s) {_shown(names)}"
+            elif s.kind is SourceKind.VIDEO:
+                what = f"frames of video {s.path.name}"
+            else:
+                what = "frames"
+            raise InputFileError(
+                f"camera {s.name}: {len(shown)} frame(s) of the capture have no time in "
+                f"{ct.where}: frame number(s) {_shown(number_ranges(shown).split(', '))} "
+                f"({what}); add a row for each (a frame without a time cannot be placed in time), "
+                "or move the frames out of the capture"
+            )
+        t = (
+            np.where(present & found, ct.times_s[at_c], np.nan)
+            if ct.numbers.size
+            else (np.full(cap.n_frames, np.nan))
+        )
+        t.flags.writeable = False
+        out.append(replace(s, times=t, clock=ct.clock, times_source=ct.source, times_kind=ct.kind))
+    return replace(cap, streams=tuple(out))
+
+
+def _video_frame_count(path: Path, name: str, *, by_reading: bool = False) -> int:
     import cv2
 
     cap = cv2.VideoCapture(str(path))
@@ -412,8 +621,8 @@ def _video_frame_count(path: Path, name: str) -> int:
                 f"camera {name}: cannot open video {path} (unsupported codec or not a video); "
                 "convert it, or export the frames as images into a folder named after the camera"
             )
-        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-        if n <= 0:  # some containers do not say: count by reading
+        n = 0 if by_reading else int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        if n <= 0:  # some containers do not say (or only estimate): count by reading
             n = 0
             while cap.grab():
                 n += 1
@@ -513,9 +722,13 @@ def _image_stream(name: str, folder: Path) -> CameraStream:
 
 
 def open_capture(
-    root: str | os.PathLike, camera_names: Sequence[str], *, strict: bool = False
+    root: str | os.PathLike,
+    camera_names: Sequence[str],
+    *,
+    strict: bool = False,
+    timestamps: str | os.PathLike | None = None,
 ) -> Capture:
-    """Find each camera's frames under ``root`` and pair them by frame number.
+    """Find each camera's frames under ``root``, pair them by frame number, give them times.
 
     Parameters
     ----------
@@ -524,7 +737,18 @@ def open_capture(
     camera_names : sequence of str
         The rig's camera names, in rig order.
     strict : bool
-        Make cameras holding different frame ranges an error instead of a warning.
+        Make cameras holding different frame ranges an error instead of a warning, and
+        video container times that cannot be used an error instead of a capture without times.
+    timestamps : path, optional
+        A timestamps table for all cameras (:func:`recon.timestamps.read_timestamps_table`).
+        Without it, ``root/timestamps.csv`` or ``root/<camera>.csv`` files give the times when
+        present (:func:`recon.timestamps.file_times`); a capture of videos only otherwise takes
+        its videos' container times (each camera's own clock), and other captures have none.
+
+    Frame times: with a timestamps table, a video's k-th frame is the camera's k-th row, and
+    its frame number that row's ``sync_index`` (the video must hold one frame per row). Every
+    frame a camera has in the timeline needs a time; frame numbers without an image (or a
+    dropped video frame) have none (NaN in :attr:`CameraStream.times`).
 
     Raises
     ------
@@ -534,7 +758,10 @@ def open_capture(
         missing, a camera has neither a folder nor a video, a folder holds no images, mixes
         numbered and unnumbered images or holds two images of one frame number, the cameras'
         frame numbers do not overlap, or a video cannot be opened. The message names the
-        camera and the path.
+        camera and the path. Also every refusal of the times files
+        (:mod:`recon.timestamps`), a frame without a time, a video whose frames are not the
+        timestamps table's rows, and a capture where some cameras have times and an image
+        folder has none.
     """
     base = Path(root)
     for name in camera_names:  # each names a folder or video inside the capture, never outside
@@ -558,6 +785,7 @@ def open_capture(
             f"found: {', '.join(found) if found else '(nothing)'}. Name each camera's folder "
             "(or video <camera>.<ext>) as in the rig file"
         )
+    given = dict(_file_times(base, camera_names, timestamps))
     streams = []
     for name in camera_names:
         folder = base / name
@@ -568,8 +796,53 @@ def open_capture(
             n = _video_frame_count(path, name)
             if n == 0:
                 raise InputFileError(f"camera {name}: video {path} holds no frames")
-            streams.append(CameraStream(name, SourceKind.VIDEO, path, (), n))
-    return Capture._common(tuple(streams), base, strict)
+            ct = given.get(name)
+            numbers: tuple[int, ...] = ()
+            if ct is not None and ct.positional:
+                if ct.numbers.size != n:  # the container's count may be an estimate
+                    n = _video_frame_count(path, name, by_reading=True)
+                if ct.numbers.size != n:
+                    raise InputFileError(
+                        f"camera {name}: {ct.where} lists {ct.numbers.size} frames of the "
+                        f"camera (lines {ct.lines[0]}-{ct.lines[-1]}) but its video {path} "
+                        f"holds {n}; the k-th video frame takes the k-th row's time, so they "
+                        "must be as many: give the timestamps table of this capture"
+                    )
+                numbers = tuple(ct.numbers.tolist())
+            streams.append(CameraStream(name, SourceKind.VIDEO, path, (), n, numbers=numbers))
+    lacking = [s for s in streams if s.name not in given]
+    images = [s.name for s in lacking if s.kind is SourceKind.IMAGES]
+    if given and images:
+        have = ", ".join(n for n in camera_names if n in given)
+        raise InputFileError(
+            f"capture {base}: camera(s) {', '.join(images)} have no frame times (images carry "
+            f"none) while {have} have; write {', '.join(f'{n}.csv' for n in images)} (header "
+            "frame,time_s) in the capture folder, or remove the other cameras' times"
+        )
+    if lacking and not images:  # videos without a file: their containers' times
+        if not given:
+            log.info(
+                "capture %s: no file gives frame times; using the videos' container times "
+                "(each camera's own clock: the spacing of its frames, not the offsets between "
+                "cameras)",
+                base,
+            )
+        for k, s in enumerate(streams):
+            if s.name in given:
+                continue
+            try:
+                ct = container_times(s.path, s.name)
+            except InputFileError as exc:
+                if strict or given:
+                    raise
+                log.warning("%s; the capture has no frame times", exc)
+                given = {}
+                break
+            if ct.numbers.size != s.n_frames:  # the count read, not the container's estimate
+                streams[k] = replace(s, n_frames=int(ct.numbers.size))
+            given[s.name] = ct
+    cap = Capture._common(tuple(streams), base, strict)
+    return _with_times(cap, given) if given and len(given) == len(streams) else cap
 
 
 def check_image_size(image: np.ndarray, expected_wh: tuple[int, int], camera: str, where) -> None:
