@@ -75,6 +75,14 @@ class ReconOptions:
     noise_blobs_per_marker : float
         A camera that finds more than this many blobs per marker of the set in every frame is
         named as seeing noise (or reflections) rather than markers, like a blank camera.
+    synchronise : bool
+        Bring every camera's blobs to the first camera's instants (:mod:`recon.timing`) when
+        the rig's time offsets or the capture's timestamps say the cameras expose at
+        different instants. False pairs frames by number as if the cameras were in sync.
+    blob_step_px : float
+        Largest move of a marker's blob between consecutive frames of one camera, px: the 2D
+        tracks that carry unsynchronised cameras' blobs to common instants link blobs within
+        it.
     """
 
     detect: DetectOptions = field(default_factory=DetectOptions)
@@ -97,6 +105,8 @@ class ReconOptions:
     max_camera_distance_mm: float = field(default=1e5, metadata={"range": POSITIVE})
     blank_camera_frac: float = field(default=0.5, metadata={"range": between(0.0, 1.0)})
     noise_blobs_per_marker: float = field(default=5.0, metadata={"range": POSITIVE})
+    synchronise: bool = True
+    blob_step_px: float = field(default=25.0, metadata={"range": POSITIVE})
 
     def __post_init__(self) -> None:
         check_ranges(self)

@@ -28,6 +28,7 @@ from recon.markerset import MarkerSet, default_markerset, read_markerset
 from recon.match import FramePoints, match_frames
 from recon.options import ReconOptions
 from recon.summary import ReconSummary, camera_blob_problems, summarise
+from recon.timing import camera_times, reference_instants, synchronise_blobs, time_rate_hz
 from recon.track import TrackOptions, Tracks, link_tracks
 from recon.trajectory import Trajectory
 
@@ -243,8 +244,28 @@ def reconstruct(
             )
             bar.update(len(ks))
 
+    capture_rate = opt.rate_hz or capture_rate_hz(cap)
+    rate = capture_rate or rig.metadata.frame_rate_hz or 120.0
+    time_rate = time_rate_hz(rig, capture_rate, rate)
+    times = camera_times(cap, rig, time_rate) if opt.synchronise else None
     with bar:
-        blobs, skipped = detect_capture(cap, rig, opt, on_frames=match_chunk)
+        if times is None:
+            blobs, skipped = detect_capture(cap, rig, opt, on_frames=match_chunk)
+        else:  # every frame's blobs first: a camera's instants need its neighbouring frames
+            blobs, skipped = detect_capture(cap, rig, opt)
+            at = reference_instants(times)
+            synced, dropped = synchronise_blobs(blobs, times, at, max_step_px=opt.blob_step_px)
+            shift = np.nanmedian(times - at[None], axis=1) * time_rate
+            log.info(
+                "cameras exposed at other instants than %s (median offsets %s frames): their "
+                "blobs are resampled to its instants",
+                cap.names[0],
+                ", ".join(f"{n} {d:+.3f}" for n, d in zip(cap.names, shift, strict=True)),
+            )
+            for c, n in dropped.items():
+                if n:
+                    log.info("camera %s: %d blobs seen in one frame only left out", cap.names[c], n)
+            match_chunk(synced, 0, T)
     if len(frames) != T:
         raise RuntimeError(f"matched {len(frames)} of {T} frames")  # a bug, not bad input
     # blobs per camera and frame; -1: skipped
@@ -296,7 +317,6 @@ def reconstruct(
             "cameras only, partly hidden or implausible); check the marker set and what the "
             "cameras see, or allow missing markers (--allow-missing-markers)"
         )
-    rate = opt.rate_hz or capture_rate_hz(cap) or 120.0
     measured = Trajectory(
         markers=ms.markers,
         positions=lab.positions,
