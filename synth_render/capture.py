@@ -16,6 +16,13 @@ World frame: the static board's (calib.world ``board`` with up = z), the board l
 floor. The capture volume is centred ``board.floor_below_mm`` above the board's centre, and the
 scene's ``rig.look_at_mm`` and ``rigid.base_position_mm`` are offsets from that centre.
 
+Cameras that are not synchronised (``[rig] time_offset_frames``): camera c's frame n of every
+moving capture (the trial, the moving board, the wand) shows the scene at
+``(n + time_offset_frames[c]) / rate`` (:mod:`synth_render.shutter`); with ``[sensor]
+exposure_s`` each frame averages renders over its exposure. The truth stays at the first
+camera's instants ``n / rate``; the true rig carries ``frame_rate_hz`` and every camera's
+``time_offset_s``, and ``truth.json`` their ``timing``. The static captures do not move.
+
 The same scene and seed give the same bytes. Randomness comes from one generator (the scene's
 seed unless another is passed in), split into independent streams per purpose.
 """
@@ -89,6 +96,23 @@ def render_frames(
         return renderer.n_frames
 
 
+def _visibility(scene: Scene, rig, motion, tr) -> np.ndarray:
+    """``(T, C, M)`` the trial's visibility truth, each camera at its own instants."""
+    from calib.rig import Rig
+    from synth_render.shutter import exposure_frames
+    from synth_render.visibility import marker_visibility
+
+    skin = scene.hand.skin
+    if scene.rig.synchronised:
+        return marker_visibility(rig, tr, motion.body, skin=skin)
+    frames = exposure_frames(tr.n_frames, scene.rig.offsets_frames())  # the exposures' middles
+    out = np.zeros((tr.n_frames, len(rig), len(tr.marker_names)), bool)
+    for c, cam in enumerate(rig.cameras):
+        seen = motion.truth_at(frames[c, :, 0] / scene.motion.rate_hz)
+        out[:, c] = marker_visibility(Rig(cameras=(cam,)), seen, motion.body, skin=skin)[:, 0]
+    return out
+
+
 def _lists(a) -> list:
     return np.round(np.asarray(a, dtype=float), 9).tolist()
 
@@ -116,6 +140,66 @@ def placed_in_world(scene: Scene):
     return rig_spec, rigid
 
 
+def camera_frames(scene: Scene, n_frames: int) -> np.ndarray:
+    """The instants ``(C, T, S)``, fractional frames of the first camera's clock, that each
+    camera's frames of an ``n_frames`` capture of ``scene`` show (offsets and exposure)."""
+    from synth_render.shutter import exposure_frames
+
+    return exposure_frames(
+        n_frames,
+        scene.rig.offsets_frames(),
+        exposure_frames=scene.sensor.exposure_s * scene.motion.rate_hz,
+        samples=scene.sensor.samples,
+    )
+
+
+def seen_by_cameras(bodies_at, frames: np.ndarray, at_frames):
+    """The bodies of a moving capture as each camera sees them.
+
+    Parameters
+    ----------
+    bodies_at : callable
+        ``bodies_at(x)`` gives the bodies with their poses ``(N, 4, 4)`` for the target at
+        ``x``, the output of ``at_frames``.
+    frames : (C, T, S) float
+        The instants of each camera's frames (:func:`camera_frames`).
+    at_frames : callable
+        Turns ``(C·T·S,)`` fractional frames into what ``bodies_at`` takes.
+
+    Returns
+    -------
+    list of Body
+        When every camera sees the whole frames (:func:`synth_render.shutter.in_step`),
+        ``bodies_at`` at the frames themselves (poses ``(T, 4, 4)``); otherwise poses
+        ``(C, T, S, 4, 4)``.
+    """
+    from synth_render.shutter import in_step
+
+    if in_step(frames):
+        return bodies_at(at_frames(frames[0, :, 0]))
+    return [
+        dataclasses.replace(b, poses=b.poses.reshape(*frames.shape, 4, 4))
+        for b in bodies_at(at_frames(frames.ravel()))
+    ]
+
+
+def timing_truth(scene: Scene, names) -> dict:
+    """The ``timing`` entry of ``truth.json``: when each camera exposes its frames."""
+    rate = scene.motion.rate_hz
+    off = scene.rig.offsets_frames()
+    return {
+        "frame_rate_hz": rate,
+        "synchronised": scene.rig.synchronised,
+        "rule": "camera c's frame n of the trial, the moving board and the wand shows the scene "
+        "at (n + time_offset_frames[c]) / frame_rate_hz on the first camera's clock; the truth "
+        "is at n / frame_rate_hz",
+        "time_offset_frames": {n: float(v) for n, v in zip(names, off, strict=True)},
+        "time_offset_s": {n: float(v) / rate for n, v in zip(names, off, strict=True)},
+        "exposure_s": scene.sensor.exposure_s,
+        "exposure_samples": scene.sensor.samples,
+    }
+
+
 def render_capture(
     scene: Scene,
     out_dir: str | os.PathLike,
@@ -141,14 +225,13 @@ def render_capture(
     from calib.rigfile import write_rig
     from synth_render.rig_generator import make_rig
     from synth_render.targets import WORLD_FROM_BOARD_FACE_UP
-    from synth_render.trial import simulate_trial, trial_bodies
-    from synth_render.visibility import marker_visibility
+    from synth_render.trial import trial_bodies, trial_motion
 
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
     streams = _streams(rng if rng is not None else np.random.default_rng(scene.seed))
     rig_spec, rigid = placed_in_world(scene)
-    rig = make_rig(rig_spec)
+    rig = make_rig(rig_spec, frame_rate_hz=scene.motion.rate_hz)
     rig_path = write_rig(root / "rig.toml", rig)
     opts = scene.render
     centre = np.array(rig_spec.look_at_mm)
@@ -167,6 +250,7 @@ def render_capture(
         "volume_centre_world_mm": _lists(centre),
         "cameras": list(rig.names),
         "rig_file": "rig.toml",
+        "timing": timing_truth(scene, rig.names),
     }
     paths: dict[str, Path | None] = dict.fromkeys(
         (
@@ -182,18 +266,25 @@ def render_capture(
         )
     )
     # The trial is simulated even when not rendered so that the streams stay aligned.
-    tr = simulate_trial(body, scene.motion, rigid, streams["flexion"], streams["rigid"])
+    motion = trial_motion(body, scene.motion, rigid, streams["flexion"], streams["rigid"])
+    tr = motion.truth_at(scene.motion.times_s())
     if scene.captures.trial:
         from recon.formats import write_trajectory
         from recon.trajectory import Trajectory
 
-        bodies = trial_bodies(
-            body,
-            tr,
-            skin=scene.hand.skin,
-            subdivisions=opts.sphere_subdivisions,
-            marker_level=opts.marker_level,
-            skin_level=opts.skin_level,
+        def hand_bodies(truth):
+            return trial_bodies(
+                body,
+                truth,
+                skin=scene.hand.skin,
+                subdivisions=opts.sphere_subdivisions,
+                marker_level=opts.marker_level,
+                skin_level=opts.skin_level,
+            )
+
+        rate = scene.motion.rate_hz
+        bodies = seen_by_cameras(
+            hand_bodies, camera_frames(scene, tr.n_frames), lambda f: motion.truth_at(f / rate)
         )
         n = render_frames(rig, bodies, scene, root / "trial", streams["sensor"], progress=progress)
         paths["trial"] = root / "trial"
@@ -233,9 +324,7 @@ def render_capture(
             "visible": {
                 "axes": ["frame", "camera", "marker"],
                 "rule": "centre ray from the camera misses other markers, skin and palm",
-                "values": marker_visibility(rig, tr, body, skin=scene.hand.skin)
-                .astype(int)
-                .tolist(),
+                "values": _visibility(scene, rig, motion, tr).astype(int).tolist(),
             },
         }
     board_spec = scene.board
@@ -247,20 +336,14 @@ def render_capture(
     board_poses = np.concatenate(
         [static_pose[None], board_spec.random_poses(max(n_board - 1, 0), centre, streams["board"])]
     )[:n_board]
-    wand_poses = scene.wand.poses(max(scene.captures.wand_frames, 2), centre, streams["wand"])
-    wand_poses = wand_poses[: scene.captures.wand_frames]
+    wand_path = scene.wand.path(max(scene.captures.wand_frames, 2), centre, streams["wand"])
+    wand_poses = wand_path.poses_at(np.arange(wand_path.n_frames))[: scene.captures.wand_frames]
     board_info = {"spec": board_spec.board.spec, "border_mm": board_spec.border_mm}
 
-    def render_board(folder: str, poses: np.ndarray, world_from_board: np.ndarray) -> None:
-        """The board at ``poses`` (F, 4, 4) into ``root/folder``, with its truth entry."""
-        render_frames(
-            rig,
-            [board_spec.body(poses)],
-            scene,
-            root / folder,
-            streams["sensor"],
-            progress=progress,
-        )
+    def render_board(folder: str, poses: np.ndarray, world_from_board: np.ndarray, bodies) -> None:
+        """The board ``bodies`` (its ``poses`` (F, 4, 4) at the first camera's frames) into
+        ``root/folder``, with its truth entry."""
+        render_frames(rig, bodies, scene, root / folder, streams["sensor"], progress=progress)
         paths[folder] = root / folder
         truth[folder] = {
             "folder": folder,
@@ -270,10 +353,21 @@ def render_capture(
         }
 
     if scene.captures.board_frames:
-        render_board("board", board_poses, board_poses)
+        from synth_render.targets import interpolated_poses
+
+        bodies = seen_by_cameras(
+            lambda poses: [board_spec.body(poses)],
+            camera_frames(scene, n_board),
+            lambda f: interpolated_poses(board_poses, f, board_spec.centre_mm),
+        )
+        render_board("board", board_poses, board_poses, bodies)
     if scene.captures.wand_frames:
         paths["wand_file"] = write_text_atomic(root / "wand.toml", scene.wand.toml())
-        bodies = scene.wand.bodies(wand_poses, opts.sphere_subdivisions, opts.marker_level)
+        bodies = seen_by_cameras(
+            lambda poses: scene.wand.bodies(poses, opts.sphere_subdivisions, opts.marker_level),
+            camera_frames(scene, len(wand_poses)),
+            wand_path.poses_at,
+        )
         render_frames(rig, bodies, scene, root / "wand", streams["sensor"], progress=progress)
         paths["wand"] = root / "wand"
         truth["wand"] = {
@@ -286,7 +380,7 @@ def render_capture(
         }
     if scene.captures.static_frames:
         poses = np.tile(static_pose, (scene.captures.static_frames, 1, 1))
-        render_board("static", poses, static_pose)
+        render_board("static", poses, static_pose, [board_spec.body(poses)])
     if scene.captures.static_frames:
         from synth_render.targets import (
             LFRAME_DIAMETER_MM,

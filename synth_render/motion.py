@@ -97,17 +97,49 @@ class FlexionMotion:
         return np.arange(self.n_frames) / self.rate_hz
 
     def angles_deg(self, rng: np.random.Generator) -> np.ndarray:
-        """Joint angles ``(T, 3)`` (DIP, PIP, MCP), deg; ``rng`` draws the cycle jitter."""
-        t = self.times_s()
-        ext = np.array(self.extension_deg)
-        amp = np.array(self.flexion_deg) - ext
-        hyper = np.array(self.hyperextension_deg)
+        """Joint angles ``(T, 3)`` (DIP, PIP, MCP) at the frame times, deg; ``rng`` draws the
+        cycle jitter (see :meth:`path` for other instants)."""
+        return self.path(rng).angles_deg(self.times_s())
+
+    def path(self, rng: np.random.Generator) -> FlexionPath:
+        """The motion with its random cycle jitter drawn from ``rng``, as a function of time."""
         jitter = 1.0 + self.amplitude_jitter * rng.uniform(-1, 1, size=(self.cycles + 1, 3))
         jitter[0] = np.minimum(jitter[0], 1.0)
+        return FlexionPath(motion=self, jitter=jitter)
+
+
+@dataclass(frozen=True, eq=False)
+class FlexionPath:
+    """A :class:`FlexionMotion` with its cycle jitter drawn: joint angles at any instant.
+
+    The angles are a continuous function of time. Before a joint's first cycle (negative
+    times, or a lagging joint's first moments) it rests at natural full extension; after the
+    last cycle it goes on cycling with the last cycle's amplitude.
+
+    Attributes
+    ----------
+    motion : FlexionMotion
+    jitter : (cycles + 1, 3) float
+        Amplitude factor of each cycle and joint (row 0: before the first cycle, ≤ 1).
+    """
+
+    motion: FlexionMotion
+    jitter: np.ndarray
+
+    def angles_deg(self, times_s) -> np.ndarray:
+        """Joint angles ``(T, 3)`` (DIP, PIP, MCP), deg, at ``times_s`` ``(T,)`` (s, any
+        real instants; frame n of the trial is at ``n / rate_hz``)."""
+        m = self.motion
+        t = check_shape("times_s", times_s, (None,))
+        if not np.all(np.isfinite(t)):
+            raise ValueError("times_s: must be finite")
+        ext = np.array(m.extension_deg)
+        amp = np.array(m.flexion_deg) - ext
+        hyper = np.array(m.hyperextension_deg)
         out = np.empty((t.size, 3))
         for j in range(3):
-            phase = t / self.cycle_s - self.lag[j]
-            cycle = np.clip(np.floor(phase).astype(int), -1, self.cycles - 1)
+            phase = t / m.cycle_s - m.lag[j]
+            cycle = np.clip(np.floor(phase).astype(int), -1, m.cycles - 1)
             frac = phase - np.floor(phase)
             if hyper[j] > 0:
                 # 80 % of the cycle flexes, 20 % passes through hyperextension.
@@ -116,7 +148,7 @@ class FlexionMotion:
             else:
                 flex = 0.5 * (1 - np.cos(2 * np.pi * frac))
                 hyp = np.zeros_like(frac)
-            scale = jitter[cycle + 1, j]
+            scale = self.jitter[cycle + 1, j]
             before = phase < 0  # a lagging joint rests at extension until its cycle starts
             value = ext[j] + scale * amp[j] * flex - hyper[j] * hyp
             out[:, j] = np.where(before, ext[j], value)
@@ -173,21 +205,57 @@ class RigidMotion:
             raise ValueError(f"period_s: must be > 0, got {self.period_s}")
 
     def world_from_wrist(self, times_s, rng: np.random.Generator):
-        """Rotations ``(T, 3, 3)`` and translations ``(T, 3)`` mm at ``times_s`` ``(T,)``."""
+        """Rotations ``(T, 3, 3)`` and translations ``(T, 3)`` mm at ``times_s`` ``(T,)``;
+        ``rng`` draws the periods and phases (see :meth:`path`)."""
+        return self.path(rng).world_from_wrist(times_s)
+
+    def path(self, rng: np.random.Generator) -> RigidPath:
+        """The motion with its random periods and phases drawn from ``rng``."""
         import cv2
 
-        t = check_shape("times_s", times_s, (None,))
         freq = 1.0 / (self.period_s * rng.uniform(0.7, 1.3, size=(2, 3)))
         phase = rng.uniform(0, 2 * np.pi, size=(2, 3))
-        trans = np.array(self.base_position_mm) + np.array(self.translation_amplitude_mm) * np.sin(
+        R0, _ = cv2.Rodrigues(np.deg2rad(np.array(self.base_rotation_deg)).reshape(3, 1))
+        return RigidPath(motion=self, freq_hz=freq, phase_rad=phase, base_rotation=R0)
+
+
+@dataclass(frozen=True, eq=False)
+class RigidPath:
+    """A :class:`RigidMotion` with its periods and phases drawn: the pose at any instant.
+
+    Attributes
+    ----------
+    motion : RigidMotion
+    freq_hz : (2, 3) float
+        Frequencies of the translation (row 0) and rotation (row 1) sinusoids.
+    phase_rad : (2, 3) float
+    base_rotation : (3, 3) float
+        ``world_from_wrist`` at rest.
+    """
+
+    motion: RigidMotion
+    freq_hz: np.ndarray
+    phase_rad: np.ndarray
+    base_rotation: np.ndarray
+
+    def world_from_wrist(self, times_s):
+        """Rotations ``(T, 3, 3)`` and translations ``(T, 3)`` mm at ``times_s`` ``(T,)`` (s,
+        any real instants)."""
+        import cv2
+
+        m = self.motion
+        t = check_shape("times_s", times_s, (None,))
+        if not np.all(np.isfinite(t)):
+            raise ValueError("times_s: must be finite")
+        freq, phase = self.freq_hz, self.phase_rad
+        trans = np.array(m.base_position_mm) + np.array(m.translation_amplitude_mm) * np.sin(
             2 * np.pi * freq[0] * t[:, None] + phase[0]
         )
-        dvec = np.deg2rad(self.rotation_amplitude_deg) * np.sin(
+        dvec = np.deg2rad(m.rotation_amplitude_deg) * np.sin(
             2 * np.pi * freq[1] * t[:, None] + phase[1]
         )
-        R0, _ = cv2.Rodrigues(np.deg2rad(np.array(self.base_rotation_deg)).reshape(3, 1))
         R = np.empty((t.size, 3, 3))
         for k in range(t.size):
             dR, _ = cv2.Rodrigues(dvec[k].reshape(3, 1))
-            R[k] = R0 @ dR
+            R[k] = self.base_rotation @ dR
         return R, trans

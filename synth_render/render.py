@@ -1,10 +1,13 @@
 """Offscreen rendering of bodies seen by a rig, with pyrender on EGL (or OSMesa).
 
 A :class:`Body` is a mesh with a grey level and a pose per frame (``world_from_body``,
-``(T, 4, 4)``, mm). :class:`RigRenderer` builds one pyrender scene holding every body and
-one camera node per rig camera, then renders frame t for every camera: the pinhole render
-(:mod:`synth_render.distortion` plans its size and margin) is resampled through the lens
-model. Images come out as ``(H, W)`` float32 in [0, 1].
+``(T, 4, 4)``, mm), or per camera and frame ``(C, T, 4, 4)`` when the cameras are not
+synchronised, or per camera, frame and exposure sample ``(C, T, S, 4, 4)`` when a frame
+averages S instants of its exposure. :class:`RigRenderer` builds one pyrender scene holding
+every body and one camera node per rig camera, then renders frame t for every camera: the
+pinhole render (:mod:`synth_render.distortion` plans its size and margin) is resampled through
+the lens model, and the S samples of a frame are averaged. Images come out as ``(H, W)``
+float32 in [0, 1].
 
 pyrender is imported lazily, after ``PYOPENGL_PLATFORM`` defaults to ``egl``.
 """
@@ -125,8 +128,10 @@ class Body:
     faces : (F, 3) int
     level : float
         Grey level in [0, 1] (ignored when ``texture`` is given).
-    poses : (T, 4, 4) float
-        ``world_from_body`` per frame.
+    poses : (T, 4, 4), (C, T, 4, 4) or (C, T, S, 4, 4) float
+        ``world_from_body`` per frame: the same for every camera, or per camera (cameras that
+        are not synchronised each see the body at their own instants), or per camera and
+        exposure sample (the frame is the mean of the S renders).
     uv : (V, 2) float or None
         Texture coordinates for ``texture``.
     texture : (h, w) uint8 or None
@@ -141,9 +146,36 @@ class Body:
     uv: np.ndarray | None = None
     texture: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        P = np.asarray(self.poses)
+        if P.ndim not in (3, 4, 5) or P.shape[-2:] != (4, 4):
+            raise ValueError(
+                f"poses of {self.name!r}: expected shape (T, 4, 4), (C, T, 4, 4) or "
+                f"(C, T, S, 4, 4), got {P.shape}"
+            )
+
     @property
     def n_frames(self) -> int:
-        return self.poses.shape[0]
+        return self.poses.shape[0 if self.poses.ndim == 3 else 1]
+
+    @property
+    def n_cameras(self) -> int | None:
+        """Cameras the poses are given for (None: the same poses for every camera)."""
+        return None if self.poses.ndim == 3 else self.poses.shape[0]
+
+    @property
+    def n_samples(self) -> int:
+        """Exposure samples per frame (1 for an instantaneous exposure)."""
+        return self.poses.shape[2] if self.poses.ndim == 5 else 1
+
+    def pose(self, camera: int, frame: int, sample: int = 0) -> np.ndarray:
+        """``world_from_body`` ``(4, 4)`` that camera ``camera`` sees in ``frame``."""
+        P = self.poses
+        if P.ndim == 3:
+            return P[frame]
+        if P.ndim == 4:
+            return P[camera, frame]
+        return P[camera, frame, sample]
 
 
 def sphere_mesh(radius_mm: float, subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
@@ -261,6 +293,18 @@ class RigRenderer:
         frames = {b.n_frames for b in bodies}
         if len(frames) > 1:
             raise ValueError(f"bodies: all need the same number of frames, got {sorted(frames)}")
+        for b in bodies:
+            if b.n_cameras not in (None, len(rig)):
+                raise ValueError(
+                    f"bodies: {b.name!r} has poses for {b.n_cameras} cameras, the rig has "
+                    f"{len(rig)}"
+                )
+        samples = {b.n_samples for b in bodies}
+        if len(samples) > 1:
+            raise ValueError(
+                f"bodies: all need the same number of exposure samples, got {sorted(samples)}"
+            )
+        self.n_samples = samples.pop() if samples else 1
         self.rig = rig
         self.bodies = bodies
         self.options = options
@@ -285,7 +329,8 @@ class RigRenderer:
         self._nodes = []
         for body in bodies:
             mesh = self._mesh(body)
-            self._nodes.append(self._scene.add(mesh, pose=body.poses[0] if self.n_frames else None))
+            pose = body.pose(0, 0) if self.n_frames else None
+            self._nodes.append(self._scene.add(mesh, pose=pose))
         self._cam_nodes = []
         self._full_cxcy: dict[int, tuple[float, float]] = {}
         # background as the framebuffer stores it (8-bit)
@@ -342,22 +387,36 @@ class RigRenderer:
         return pyrender.Mesh.from_trimesh(tm, material=mat, smooth=True)
 
     def render_frame(self, t: int) -> list[np.ndarray]:
-        """Frame ``t`` seen by every camera: a list of ``(H, W)`` float32 images in [0, 1]."""
-        for body, node in zip(self.bodies, self._nodes, strict=True):
-            self._scene.set_pose(node, body.poses[t])
-        corners = self._world_corners(t)
+        """Frame ``t`` seen by every camera: a list of ``(H, W)`` float32 images in [0, 1].
+
+        Each camera sees the bodies at its own poses; a frame with S exposure samples is the
+        mean of its S renders."""
         out = []
-        for c, (view, node) in enumerate(zip(self.views, self._cam_nodes, strict=True)):
-            roi = self._roi(c, corners) if self.options.crop else None
-            image = self._render_pinhole(view, node, roi)
-            out.append(view.resample(image, roi, float(self._background)))
+        for c in range(len(self.views)):
+            image = self._render_view(c, t, 0)
+            for k in range(1, self.n_samples):
+                image = image + self._render_view(c, t, k)
+            if self.n_samples > 1:
+                image = image * np.float32(1.0 / self.n_samples)
+            out.append(image)
         return out
 
-    def _world_corners(self, t: int) -> np.ndarray:
-        """The corners of every body's bounding box at frame t, world mm, ``(8·B, 3)``."""
+    def _render_view(self, c: int, t: int, sample: int) -> np.ndarray:
+        """Camera c's ``(H, W)`` float32 image of the bodies at their poses of frame t."""
+        for body, node in zip(self.bodies, self._nodes, strict=True):
+            self._scene.set_pose(node, body.pose(c, t, sample))
+        corners = self._world_corners(t, c, sample)
+        view, node = self.views[c], self._cam_nodes[c]
+        roi = self._roi(c, corners) if self.options.crop else None
+        image = self._render_pinhole(view, node, roi)
+        return view.resample(image, roi, float(self._background))
+
+    def _world_corners(self, t: int, c: int = 0, sample: int = 0) -> np.ndarray:
+        """The corners of every body's bounding box that camera c sees in frame t, world mm,
+        ``(8·B, 3)``."""
         if not self.bodies:
             return np.zeros((0, 3))
-        P = np.stack([b.poses[t] for b in self.bodies])  # (B, 4, 4)
+        P = np.stack([b.pose(c, t, sample) for b in self.bodies])  # (B, 4, 4)
         pts = np.einsum("bij,bkj->bki", P[:, :3, :3], self._corners) + P[:, None, :3, 3]
         return pts.reshape(-1, 3)
 

@@ -4,6 +4,10 @@ World frame: z up, millimetres; the capture volume is centred on ``look_at_mm``.
 at azimuth ``azimuth_start_deg + k · 360°/n`` (measured from +x towards +y), at
 ``distance_mm`` from the look-at point and ``elevation_deg`` above its horizontal plane, and
 looks at it with its image x axis horizontal.
+
+Cameras need not be synchronised: ``time_offset_frames`` gives each camera's offset in frames,
+and camera c's frame n is then exposed at ``(n + time_offset_frames[c]) / rate`` on the first
+camera's clock (``calib.rig.RigMetadata.time_offset_s``, in seconds, in the rig it makes).
 """
 
 from __future__ import annotations
@@ -16,6 +20,9 @@ from calib.camera import Camera, DistortionModel
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.transform import look_at
 from jcor.names import check_path_name
+
+#: The largest time offset of a camera a scene may give, in frames (either way).
+MAX_TIME_OFFSET_FRAMES = 1000.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -40,6 +47,10 @@ class RigSpec:
         OpenCV k1 k2 p1 p2 k3, the same for every camera.
     name_prefix : str
         Cameras are named ``<prefix>0``, ``<prefix>1``, ...
+    time_offset_frames : (n_cameras,) float or ()
+        When each camera exposes its frames relative to the first camera's clock, in frames
+        (positive: later; fractions allowed). Empty: every camera in sync. At most
+        :data:`MAX_TIME_OFFSET_FRAMES` either way.
     """
 
     n_cameras: int = 4
@@ -52,6 +63,7 @@ class RigSpec:
     look_at_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     distortion: tuple[float, ...] = (-0.08, 0.04, 0.0, 0.0, 0.0)
     name_prefix: str = "cam"
+    time_offset_frames: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for key in ("n_cameras", "width_px", "height_px"):
@@ -81,10 +93,38 @@ class RigSpec:
         # The camera names become the rendered frame folders and the rig's camera names.
         last = f"{self.name_prefix}{self.n_cameras - 1}"
         check_path_name(last, f"name_prefix {self.name_prefix!r} makes the camera name")
+        off = np.asarray(self.time_offset_frames, dtype=float).ravel()
+        if off.size not in (0, self.n_cameras):
+            raise ValueError(
+                f"time_offset_frames: expected one offset per camera ({self.n_cameras}), or an "
+                f"empty list for cameras in sync, got {off.size}: {list(self.time_offset_frames)}"
+            )
+        if not np.all(np.abs(off) <= MAX_TIME_OFFSET_FRAMES):  # NaN fails too
+            raise ValueError(
+                f"time_offset_frames: each offset must be a finite number of frames within "
+                f"±{MAX_TIME_OFFSET_FRAMES:g}, got {list(self.time_offset_frames)}"
+            )
+        object.__setattr__(self, "time_offset_frames", tuple(float(v) for v in off))
+
+    @property
+    def synchronised(self) -> bool:
+        """Whether every camera exposes at the first camera's instants (all offsets 0)."""
+        return not any(self.time_offset_frames)
+
+    def offsets_frames(self) -> np.ndarray:
+        """``(n_cameras,)`` each camera's time offset in frames (zeros when in sync)."""
+        if not self.time_offset_frames:
+            return np.zeros(self.n_cameras)
+        return np.array(self.time_offset_frames)
 
 
-def make_rig(spec: RigSpec) -> Rig:
-    """The rig described by ``spec`` (no randomness: the same spec gives the same rig)."""
+def make_rig(spec: RigSpec, frame_rate_hz: float | None = None) -> Rig:
+    """The rig described by ``spec`` (no randomness: the same spec gives the same rig).
+
+    When ``spec.time_offset_frames`` is given, the rig's metadata carries ``frame_rate_hz``
+    and every camera's ``time_offset_s`` (its offset in frames / ``frame_rate_hz``), which
+    is then required. Without offsets the metadata holds neither.
+    """
     K = np.array(
         [
             [spec.focal_px, 0.0, (spec.width_px - 1) / 2],
@@ -110,11 +150,23 @@ def make_rig(spec: RigSpec) -> Rig:
                 model=DistortionModel.OPENCV,
             )
         )
+    timing: dict[str, object] = {}
+    if spec.time_offset_frames:
+        if frame_rate_hz is None:
+            raise ValueError("time_offset_frames: the rig needs the frame rate they count in")
+        rate = float(frame_rate_hz)
+        timing = {
+            "frame_rate_hz": rate,
+            "time_offset_s": {
+                c.name: off / rate for c, off in zip(cams, spec.time_offset_frames, strict=True)
+            },
+        }
     meta = RigMetadata(
         units="mm",
         world_frame=WorldFrame.BOARD,
         up_axis=UpAxis.Z,
         method="synthetic",
         extra={"generator": "jcor synth_render", "truth": True},
+        **timing,
     )
     return Rig(cameras=tuple(cams), metadata=meta)

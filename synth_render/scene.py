@@ -14,10 +14,10 @@ key. Sections::
     [rigid]     base_position_mm, base_rotation_deg, translation_amplitude_mm,
                 rotation_amplitude_deg, period_s               (synth_render.motion.RigidMotion)
     [rig]       n_cameras, width_px, height_px, focal_px, distance_mm, elevation_deg,
-                azimuth_start_deg, look_at_mm, distortion, name_prefix
+                azimuth_start_deg, look_at_mm, distortion, name_prefix, time_offset_frames
     [render]    supersample, shading, sphere_subdivisions, marker_level, skin_level,
                 background_level, light_intensity, znear_mm, zfar_mm, margin_px, crop
-    [sensor]    exposure, blur_sigma_px, noise_sd, black_level
+    [sensor]    exposure, blur_sigma_px, noise_sd, black_level, exposure_s, exposure_samples
     [captures]  trial, board_frames, wand_frames, static_frames
     [board]     cols, rows, square_mm, marker_mm, dictionary, px_per_square, border_mm,
                 white_level, black_level, max_tilt_deg, volume_mm, floor_below_mm
@@ -26,6 +26,11 @@ key. Sections::
 In a capture (:func:`synth_render.capture.render_capture`) the static board, whose frame is
 the world frame, lies on the floor ``board.floor_below_mm`` below the centre of the capture
 volume; ``rig.look_at_mm`` and ``rigid.base_position_mm`` are offsets from that centre.
+
+Cameras that are not synchronised: ``[rig] time_offset_frames`` (one offset per camera, in
+frames at ``[motion] rate_hz``; empty = in sync) makes camera c's frame n show every moving
+capture at the instant ``(n + time_offset_frames[c]) / rate_hz``. The same scene in sync is
+``dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, time_offset_frames=()))``.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from calib.rig import MAX_TIME_OFFSET_S
 from jcor.errors import InputFileError
 from jcor.fileio import read_toml
 from jcor.names import builtin_file, is_file_spec
@@ -140,6 +146,18 @@ class Scene:
 
     def __post_init__(self) -> None:
         check_ranges(self)
+        rate = self.motion.rate_hz
+        worst = max((abs(v) for v in self.rig.time_offset_frames), default=0.0)
+        if worst / rate > MAX_TIME_OFFSET_S:
+            raise ValueError(
+                f"[rig] time_offset_frames: {worst:g} frames at [motion] rate_hz = {rate:g} is "
+                f"{worst / rate:g} s, beyond the ±{MAX_TIME_OFFSET_S:g} s a rig file holds"
+            )
+        if self.sensor.exposure_s > 1.0 / rate:
+            raise ValueError(
+                f"[sensor] exposure_s: {self.sensor.exposure_s:g} s is longer than a frame at "
+                f"[motion] rate_hz = {rate:g} ({1.0 / rate:g} s); give at most that"
+            )
 
 
 SECTIONS = {
@@ -189,7 +207,7 @@ def _type_error(key: str, value, default) -> str | None:
         ok, want = isinstance(value, str), "a string"
     elif isinstance(default, tuple):
         ok = isinstance(value, list) and all(_finite_number(v) for v in value)
-        want = "a list of numbers"
+        want = "a list of numbers, each finite"
     else:
         return None
     shown = repr(value)

@@ -112,6 +112,11 @@ class BoardSpec:
             raise ValueError(f"cols/rows/square_mm/marker_mm/dictionary: {exc}") from None
 
     @property
+    def centre_mm(self) -> np.ndarray:
+        """Centre of the squares in the board's own frame, mm ``(3,)``."""
+        return np.array([self.cols * self.square_mm / 2, self.rows * self.square_mm / 2, 0.0])
+
+    @property
     def static_centre_world_mm(self) -> np.ndarray:
         """Centre of the squares of the static (face-up, origin-defining) board, world mm."""
         mid = np.array([self.cols * self.square_mm / 2, self.rows * self.square_mm / 2, 0.0])
@@ -254,27 +259,18 @@ class WandSpec:
 
     def poses(self, n: int, centre_mm, rng: np.random.Generator) -> np.ndarray:
         """A smooth wave ``world_from_wand`` ``(n, 4, 4)``: the middle follows a Lissajous path
-        through the volume while the wand turns about the vertical and pitches."""
-        s = np.linspace(0.0, 1.0, n)
+        through the volume while the wand turns about the vertical and pitches (the path of
+        :meth:`path` at frames 0 to n − 1)."""
+        return self.path(n, centre_mm, rng).poses_at(np.arange(n))
+
+    def path(self, n: int, centre_mm, rng: np.random.Generator) -> WandPath:
+        """The wave of an ``n``-frame wand capture with its frequencies and phases drawn from
+        ``rng``, as a function of the (fractional) frame number."""
         f = rng.uniform(1.0, 2.0, size=3)
         ph = rng.uniform(0, 2 * np.pi, size=5)
-        mid = np.asarray(centre_mm) + np.array(self.volume_mm) * np.sin(
-            2 * np.pi * f * s[:, None] + ph[:3]
+        return WandPath(
+            spec=self, n_frames=int(n), centre_mm=np.asarray(centre_mm, float), freq=f, phase=ph
         )
-        yaw = ph[3] + 2 * np.pi * 1.25 * s
-        pitch = np.deg2rad(self.max_pitch_deg) * np.sin(2 * np.pi * 1.7 * s + ph[4])
-        x = np.column_stack(
-            [np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)]
-        )
-        z = np.array([0.0, 0.0, 1.0])
-        y = np.cross(z, x)
-        y /= np.linalg.norm(y, axis=1, keepdims=True)
-        zz = np.cross(x, y)
-        out = np.tile(np.eye(4), (n, 1, 1))
-        out[:, :3, 0], out[:, :3, 1], out[:, :3, 2] = x, y, zz
-        half = (self.positions_mm[0] + self.positions_mm[-1]) / 2
-        out[:, :3, 3] = mid - half * x
-        return out
 
     def bodies(self, poses, subdivisions: int, level: float) -> list[Body]:
         """One sphere :class:`Body` per marker at the wand's ``poses`` ``(T, 4, 4)``."""
@@ -292,6 +288,110 @@ class WandSpec:
         """Marker centres in the world, ``(T, M, 3)`` mm."""
         P = np.asarray(poses)
         return np.einsum("tij,mj->tmi", P[:, :3, :3], self.points_mm) + P[:, None, :3, 3]
+
+
+@dataclass(frozen=True, eq=False)
+class WandPath:
+    """The wand's wave through the volume at any instant, in frames of its capture.
+
+    ``s = frame / (n_frames − 1)`` runs from 0 at the first frame to 1 at the last; the middle
+    of the wand is at ``centre + volume · sin(2π f s + φ)`` (three frequencies ``freq`` of
+    1 to 2 waves per capture), its heading turns 1.25 times about the vertical and it pitches
+    up to ``max_pitch_deg``. Sinusoids: smooth at every instant, before the first frame and
+    after the last too.
+
+    Attributes
+    ----------
+    spec : WandSpec
+    n_frames : int
+        Frames of the capture the wave spans.
+    centre_mm : (3,) float
+        Centre of the volume, world mm.
+    freq : (3,) float
+        Waves of the middle along x, y, z per capture.
+    phase : (5,) float
+        Phases (rad) of x, y, z, the heading and the pitch.
+    """
+
+    spec: WandSpec
+    n_frames: int
+    centre_mm: np.ndarray
+    freq: np.ndarray
+    phase: np.ndarray
+
+    def poses_at(self, frames) -> np.ndarray:
+        """``world_from_wand`` ``(N, 4, 4)`` at the (fractional) frame numbers ``frames``
+        ``(N,)``; frame k of the capture is ``frames = k``."""
+        frames = check_shape("frames", np.asarray(frames, dtype=float), (None,))
+        if not np.all(np.isfinite(frames)):
+            raise ValueError("frames: must be finite")
+        spec, n = self.spec, self.n_frames
+        step = 1.0 / (n - 1) if n > 1 else 0.0
+        # frame n − 1 is exactly the end of the wave (as numpy.linspace puts it)
+        s = np.where(frames == n - 1, 1.0, frames * step) if n > 1 else frames * step
+        f, ph = self.freq, self.phase
+        mid = self.centre_mm + np.array(spec.volume_mm) * np.sin(
+            2 * np.pi * f * s[:, None] + ph[:3]
+        )
+        yaw = ph[3] + 2 * np.pi * 1.25 * s
+        pitch = np.deg2rad(spec.max_pitch_deg) * np.sin(2 * np.pi * 1.7 * s + ph[4])
+        x = np.column_stack(
+            [np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)]
+        )
+        z = np.array([0.0, 0.0, 1.0])
+        y = np.cross(z, x)
+        y /= np.linalg.norm(y, axis=1, keepdims=True)
+        zz = np.cross(x, y)
+        out = np.tile(np.eye(4), (frames.size, 1, 1))
+        out[:, :3, 0], out[:, :3, 1], out[:, :3, 2] = x, y, zz
+        half = (spec.positions_mm[0] + spec.positions_mm[-1]) / 2
+        out[:, :3, 3] = mid - half * x
+        return out
+
+
+def interpolated_poses(poses, frames, pivot_mm=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """A target's pose between the poses of its frames, at fractional frame numbers.
+
+    Frame k is at ``poses[k]``; between frames k and k + 1 the target turns at a steady rate
+    about the shortest axis from one rotation to the next, about the point ``pivot_mm`` of
+    its own frame, which moves in a straight line. Before frame 0 it rests at ``poses[0]``,
+    after the last frame at the last pose: continuous at every instant.
+
+    Parameters
+    ----------
+    poses : (F, 4, 4) float
+        ``world_from_target`` at frames 0 to F − 1.
+    frames : (N,) float
+        Fractional frame numbers; whole numbers give ``poses[k]`` exactly.
+    pivot_mm : (3,) float
+        The point of the target (its frame, mm) that moves in straight lines.
+
+    Returns
+    -------
+    (N, 4, 4) float
+    """
+    import cv2
+
+    P = check_shape("poses", poses, (None, 4, 4))
+    f = check_shape("frames", np.asarray(frames, dtype=float), (None,))
+    if P.shape[0] == 0:
+        raise ValueError("poses: need at least one pose to interpolate")
+    if not np.all(np.isfinite(f)):
+        raise ValueError("frames: must be finite")
+    pivot = check_shape("pivot_mm", pivot_mm, (3,))
+    f = np.clip(f, 0.0, P.shape[0] - 1)
+    k = np.floor(f).astype(int)
+    u = f - k
+    out = P[k].copy()
+    for i in np.flatnonzero(u > 0):
+        a, b = P[k[i]], P[k[i] + 1]
+        turn, _ = cv2.Rodrigues(a[:3, :3].T @ b[:3, :3])
+        step, _ = cv2.Rodrigues(u[i] * turn)
+        R = a[:3, :3] @ step
+        start, end = a[:3, :3] @ pivot + a[:3, 3], b[:3, :3] @ pivot + b[:3, 3]
+        out[i, :3, :3] = R
+        out[i, :3, 3] = start + u[i] * (end - start) - R @ pivot
+    return out
 
 
 def marker_bodies(prefix, names, points_mm, poses, radius_mm, subdivisions, level) -> list[Body]:

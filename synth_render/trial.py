@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from synth_render.hand import HandBody, to_world
-from synth_render.motion import FlexionMotion, RigidMotion
+from synth_render.motion import FlexionMotion, FlexionPath, RigidMotion, RigidPath
 from synth_render.render import Body, box_mesh, capsule_mesh, sphere_mesh
 
 
@@ -50,6 +50,60 @@ class TrialTruth:
         return self.markers_world.shape[0]
 
 
+@dataclass(frozen=True, eq=False)
+class TrialMotion:
+    """A trial's hand and motion with every random choice made: its truth at any instants.
+
+    The finger's joint angles (:class:`synth_render.motion.FlexionPath`) and the hand's rigid
+    motion (:class:`synth_render.motion.RigidPath`) are continuous functions of time, so a
+    camera that exposes between the trial's frames (or before the first, or after the last)
+    sees the hand where it was then.
+    """
+
+    body: HandBody
+    flexion: FlexionPath
+    rigid: RigidPath
+    rate_hz: float
+
+    def truth_at(self, times_s) -> TrialTruth:
+        """The truth at ``times_s`` ``(T,)`` s (frame n of the trial is at ``n / rate_hz``)."""
+        angles = self.flexion.angles_deg(times_s)
+        R, t = self.rigid.world_from_wrist(times_s)
+        body = self.body
+        mw = body.markers_wrist(angles)
+        names = tuple(mw)
+        markers_wrist = np.stack([mw[n] for n in names], axis=1)
+        poses = body.digit_poses(angles)
+        centres_wrist = {d: c for d, (c, _) in poses.items()}
+        return TrialTruth(
+            marker_names=names,
+            markers_world=to_world(markers_wrist, R, t),
+            angles_deg=angles,
+            world_from_wrist_R=R,
+            world_from_wrist_t=t,
+            centres_wrist=centres_wrist,
+            centres_world={d: to_world(c, R, t) for d, c in centres_wrist.items()},
+            rate_hz=self.rate_hz,
+        )
+
+
+def trial_motion(
+    body: HandBody,
+    flexion: FlexionMotion,
+    rigid: RigidMotion,
+    rng_flexion: np.random.Generator,
+    rng_rigid: np.random.Generator,
+) -> TrialMotion:
+    """The trial's motion with its random choices drawn (two generators keep them
+    independent)."""
+    return TrialMotion(
+        body=body,
+        flexion=flexion.path(rng_flexion),
+        rigid=rigid.path(rng_rigid),
+        rate_hz=flexion.rate_hz,
+    )
+
+
 def simulate_trial(
     body: HandBody,
     flexion: FlexionMotion,
@@ -57,24 +111,9 @@ def simulate_trial(
     rng_flexion: np.random.Generator,
     rng_rigid: np.random.Generator,
 ) -> TrialTruth:
-    """Angles, hand motion and the resulting tracks (two generators keep them independent)."""
-    angles = flexion.angles_deg(rng_flexion)
-    R, t = rigid.world_from_wrist(flexion.times_s(), rng_rigid)
-    mw = body.markers_wrist(angles)
-    names = tuple(mw)
-    markers_wrist = np.stack([mw[n] for n in names], axis=1)
-    poses = body.digit_poses(angles)
-    centres_wrist = {d: c for d, (c, _) in poses.items()}
-    return TrialTruth(
-        marker_names=names,
-        markers_world=to_world(markers_wrist, R, t),
-        angles_deg=angles,
-        world_from_wrist_R=R,
-        world_from_wrist_t=t,
-        centres_wrist=centres_wrist,
-        centres_world={d: to_world(c, R, t) for d, c in centres_wrist.items()},
-        rate_hz=flexion.rate_hz,
-    )
+    """Angles, hand motion and the resulting tracks at the trial's frame times."""
+    motion = trial_motion(body, flexion, rigid, rng_flexion, rng_rigid)
+    return motion.truth_at(flexion.times_s())
 
 
 def _frame_along(u: np.ndarray) -> np.ndarray:
