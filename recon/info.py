@@ -373,6 +373,13 @@ class StreamInfo:
         Width, height of the first frame, px (None when it cannot be read).
     rate_hz : float or None
         The video's frame rate (None for images, which carry none).
+    frame_interval_s : float or None
+        The median time between consecutive frames of the camera, from its frame times, s
+        (None without times).
+    times_source : Path or None
+        The file the camera's times come from (the video for its container's times).
+    clock : str or None
+        ``"common"`` or ``"own"`` (see :class:`recon.timestamps.Clock`); None without times.
     """
 
     name: str
@@ -381,6 +388,9 @@ class StreamInfo:
     n_frames: int
     size: tuple[int, int] | None
     rate_hz: float | None
+    frame_interval_s: float | None = None
+    times_source: Path | None = None
+    clock: str | None = None
 
 
 @dataclass(frozen=True)
@@ -396,12 +406,28 @@ class CaptureInfo:
         (what a reconstruction uses); a camera may lack some of them (its gaps).
     first_number : int
         The number of the timeline's first frame.
+    times : str or None
+        Where the frame times come from: ``"timestamps table"``, ``"camera file"``,
+        ``"video container"`` (several joined by ``" and "``); None without times.
+    clock : str or None
+        ``"common"`` (one clock shared by the cameras) or ``"own"`` (some camera's times on its
+        own clock); None without times.
+    time_spread_median_ms, time_spread_max_ms : float or None
+        Over the frames of the timeline, the latest minus the earliest camera's time of one
+        frame (cameras on the common clock, frames two or more of them have), ms.
+    time_spread_max_number : int or None
+        The frame number where that spread is largest.
     """
 
     path: Path
     cameras: tuple[StreamInfo, ...]
     n_frames: int
     first_number: int = 0
+    times: str | None = None
+    clock: str | None = None
+    time_spread_median_ms: float | None = None
+    time_spread_max_ms: float | None = None
+    time_spread_max_number: int | None = None
     kind: str = field(default="capture", init=False)
 
     def to_dict(self) -> dict:
@@ -409,7 +435,32 @@ class CaptureInfo:
         d["path"] = str(self.path)
         for c in d["cameras"]:
             c["path"] = str(c["path"])
+            c["times_source"] = None if c["times_source"] is None else str(c["times_source"])
         return d
+
+    def _times_line(self) -> str:
+        """Where the frame times come from and which clock they are on."""
+        files = list(dict.fromkeys(str(c.times_source) for c in self.cameras))
+        if self.times == "video container":
+            where = "the videos' container times"
+        elif len(files) == 1:
+            where = f"{self.times} {files[0]}"
+        else:
+            where = f"{self.times} ({_shown_names([Path(f).name for f in files])})"
+        own = [c.name for c in self.cameras if c.clock == "own"]
+        if not own:
+            clock = "one clock shared by the cameras"
+        elif len(own) == len(self.cameras):
+            clock = (
+                "each camera on its own clock (they give the spacing of its frames, not the "
+                "offsets between cameras)"
+            )
+        else:
+            clock = (
+                f"{', '.join(own)} on their own clock (the spacing of their frames, not their "
+                "offsets), the others on one shared clock"
+            )
+        return f"frame times: {where}; {clock}"
 
     def format(self) -> str:
         """The text ``jcor info`` prints."""
@@ -426,19 +477,39 @@ class CaptureInfo:
             f"{'s' if len(self.cameras) != 1 else ''} ({' and '.join(kinds)}), "
             f"{self.n_frames} frames (numbers {self.first_number}-{last}) {held}"
         ]
+        if self.times is not None:
+            lines.append(self._times_line())
         width = max(6, *(len(c.name) for c in self.cameras))
-        lines.append(f"{'camera':<{width}} {'source':>6} {'frames':>7} {'size':>10} {'rate Hz':>8}")
+        head = f"{'camera':<{width}} {'source':>6} {'frames':>7} {'size':>10} {'rate Hz':>8}"
+        if self.times is not None:
+            head += f" {'interval ms':>11}"
+        lines.append(head)
         for c in self.cameras:
             size = "-" if c.size is None else f"{c.size[0]}×{c.size[1]}"
-            lines.append(
+            row = (
                 f"{c.name:<{width}} {c.source:>6} {c.n_frames:7d} {size:>10} "
                 f"{_fmt(c.rate_hz, '.3f'):>8}"
+            )
+            if self.times is not None:
+                ms = None if c.frame_interval_s is None else 1000 * c.frame_interval_s
+                row += f" {_fmt(ms, '.2f'):>11}"
+            lines.append(row)
+        if self.time_spread_median_ms is not None:
+            lines.append(
+                f"spread of one frame's times across cameras: median "
+                f"{self.time_spread_median_ms:.1f} ms, max {self.time_spread_max_ms:.1f} ms "
+                f"(frame {self.time_spread_max_number})"
             )
         if not any(c.rate_hz for c in self.cameras):
             lines.append("image frames carry no rate: give it to jcor reconstruct with --rate")
         if len(self.cameras) < 2:
             lines.append("one camera only: 3D positions need two or more")
         return "\n".join(lines)
+
+
+def _shown_names(names: list[str], most: int = 4) -> str:
+    more = f", … ({len(names)} files)" if len(names) > most else ""
+    return ", ".join(names[:most]) + more
 
 
 def _not_a_capture(base: Path, entries: list[Path]) -> InputFileError:
@@ -466,14 +537,19 @@ def _not_a_capture(base: Path, entries: list[Path]) -> InputFileError:
     )
 
 
-def describe_capture(path: str | os.PathLike) -> CaptureInfo:
+def describe_capture(
+    path: str | os.PathLike, *, timestamps: str | os.PathLike | None = None
+) -> CaptureInfo:
     """What the capture folder ``path`` holds: its cameras are its image folders and videos.
+
+    ``timestamps`` names a timestamps table for all cameras (see
+    :func:`recon.frames.open_capture`, which also finds the capture's own times files).
 
     Raises
     ------
     InputFileError
         When the folder holds neither (the message says what it does hold), a camera folder
-        holds no images, or a video cannot be opened.
+        holds no images, a video cannot be opened, or the frame times cannot be used.
     """
     from recon.frames import (
         IMAGE_SUFFIXES,
@@ -497,21 +573,43 @@ def describe_capture(path: str | os.PathLike) -> CaptureInfo:
             names.append(p.stem)
     if not names:
         raise _not_a_capture(base, entries)
-    cap = open_capture(base, names)
+    from recon.timestamps import median_interval_s
+
+    cap = open_capture(base, names, timestamps=timestamps)
+    numbers = cap.frame_numbers
     streams = []
     for s in cap.streams:
         held = cap.frame_counts[s.name]  # the frames the camera holds, in the common range or not
+        dt = None if s.times is None else median_interval_s(numbers, s.times)
+        timed = {"frame_interval_s": dt if dt is None or np.isfinite(dt) else None}
+        timed["times_source"] = s.times_source
+        timed["clock"] = None if s.clock is None else str(s.clock)
         if s.kind is SourceKind.VIDEO:
             size, rate = video_properties(s.path)
-            streams.append(StreamInfo(s.name, "video", s.path, held, size, rate))
+            streams.append(StreamInfo(s.name, "video", s.path, held, size, rate, **timed))
         else:
             size = None
-            for _k, img, _skip in s.iter_frames(0, 1):
+            for k in range(cap.n_frames):  # the first image there is (frame 0 may be a gap)
+                _k, img, _skip = next(s.iter_frames(k, k + 1))
                 if img is not None:
                     size = (int(img.shape[1]), int(img.shape[0]))
-            streams.append(StreamInfo(s.name, "images", s.path, held, size, None))
+                    break
+                if _skip is not None and not _skip.is_gap:
+                    break
+            streams.append(StreamInfo(s.name, "images", s.path, held, size, None, **timed))
+    spread = cap.time_spread_s
+    ok = np.isfinite(spread)
+    kinds = [] if cap.times is None else list(dict.fromkeys(str(s.times_kind) for s in cap.streams))
     return CaptureInfo(
-        path=base, cameras=tuple(streams), n_frames=cap.n_frames, first_number=cap.first_number
+        path=base,
+        cameras=tuple(streams),
+        n_frames=cap.n_frames,
+        first_number=cap.first_number,
+        times=" and ".join(kinds) if kinds else None,
+        clock=None if cap.clock is None else str(cap.clock),
+        time_spread_median_ms=float(1000 * np.median(spread[ok])) if ok.any() else None,
+        time_spread_max_ms=float(1000 * spread[ok].max()) if ok.any() else None,
+        time_spread_max_number=int(numbers[ok][np.argmax(spread[ok])]) if ok.any() else None,
     )
 
 
@@ -520,15 +618,21 @@ def describe_capture(path: str | os.PathLike) -> CaptureInfo:
 
 
 def describe(
-    path: str | os.PathLike, *, keep_prefix: bool = False
+    path: str | os.PathLike,
+    *,
+    keep_prefix: bool = False,
+    timestamps: str | os.PathLike | None = None,
 ) -> TrajectoryInfo | RigInfo | CaptureInfo:
     """What ``path`` holds: a folder is a capture, a file a trajectory or a rig by its suffix.
+
+    ``timestamps`` (a timestamps table) applies to a capture folder only.
 
     Raises
     ------
     InputFileError
-        A path that does not exist, a suffix that is neither a trajectory's nor a rig's, or
-        a file or folder that cannot be read as what its suffix says.
+        A path that does not exist, a suffix that is neither a trajectory's nor a rig's, a
+        file or folder that cannot be read as what its suffix says, or ``timestamps`` given
+        for a file.
     """
     from calib.rigfile import FILESTORAGE_SUFFIXES, TOML_SUFFIXES
     from recon.formats import SUFFIXES
@@ -536,9 +640,13 @@ def describe(
 
     p = Path(path)
     if p.is_dir():
-        return describe_capture(p)
+        return describe_capture(p, timestamps=timestamps)
     if not p.exists():
         raise InputFileError(f"{p}: no such file or folder; check the path")
+    if timestamps is not None:
+        raise InputFileError(
+            f"{p}: --timestamps gives the frame times of a capture folder; {p} is a file"
+        )
     suffix = p.suffix.lower()
     if suffix in SUFFIXES:
         return describe_trajectory(p, keep_prefix=keep_prefix)

@@ -1,4 +1,4 @@
-"""``jcor info FILE [--json]``: what a trajectory, a rig file or a capture folder holds.
+"""``jcor info FILE [--json] [--timestamps TABLE]``: what a trajectory, rig or capture holds.
 
 Thin: :func:`recon.info.describe` decides what FILE is and describes it; this module prints
 its text or its JSON. Nothing is written. NumPy and OpenCV are imported inside :func:`run`.
@@ -24,6 +24,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="keep subject prefixes in a trajectory's marker names (Matt:C7)",
     )
+    parser.add_argument(
+        "--timestamps",
+        metavar="FILE",
+        default=None,
+        help="a capture's frame times: a timestamps table for all cameras (caliscope's "
+        "timestamps.csv: sync_index,cam_id,frame_index,frame_time); without it the capture "
+        "folder's timestamps.csv or <camera>.csv files are used, else a video's container times",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from jcor.fileio import json_text
     from recon.info import describe
 
-    info = describe(args.path, keep_prefix=args.keep_prefix)
+    info = describe(args.path, keep_prefix=args.keep_prefix, timestamps=args.timestamps)
     text = json_text(info.to_dict()) if args.json else info.format() + "\n"
     try:
         sys.stdout.write(text)
