@@ -22,6 +22,7 @@ from collections.abc import Sequence
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("calib.cli", "calibrate a camera rig from board or wand footage"),
     "reconstruct": ("recon.cli", "camera footage + rig -> labelled 3D marker tracks"),
+    "sync": ("recon.sync_cli", "measure the cameras' time offsets from moving markers"),
     "estimate": ("estimate.cli", "marker tracks -> finger joint centres of rotation"),
     "convert": ("recon.convert_cli", "a trajectory from one file format into another"),
     "info": ("recon.info_cli", "what a trajectory, rig file or capture folder holds"),

@@ -25,7 +25,14 @@ from recon.frames import Capture
 
 log = logging.getLogger(__name__)
 
-__all__ = ["camera_times", "reference_instants", "synchronise_blobs", "time_rate_hz"]
+__all__ = [
+    "blob_tracks",
+    "camera_times",
+    "capture_times",
+    "reference_instants",
+    "synchronise_blobs",
+    "time_rate_hz",
+]
 
 Blobs = tuple[np.ndarray, np.ndarray, np.ndarray]  # centroids (n, 2), radius (n,), merged (n,)
 
@@ -47,15 +54,22 @@ def time_rate_hz(rig: Rig, capture_rate_hz: float | None, default_hz: float) -> 
     return float(capture_rate_hz or default_hz)
 
 
-def camera_times(capture: Capture, rig: Rig, rate_hz: float) -> np.ndarray | None:
-    """(C, T) exposure instants, s, of every camera's frames on the first camera's clock, or
-    None when every camera exposes at the same instants (nothing to resample)."""
+def capture_times(capture: Capture, rate_hz: float) -> np.ndarray:
+    """(C, T) when each camera exposed each frame by the capture's own account, s: its
+    timestamps when it has them, else frame number / ``rate_hz``."""
     C, T = len(capture.streams), capture.n_frames
     base = getattr(capture, "times", None)
     if base is None:
         base = np.broadcast_to(frame_times(capture.frame_numbers, rate_hz), (C, T))
+    return np.asarray(base, dtype=np.float64)
+
+
+def camera_times(capture: Capture, rig: Rig, rate_hz: float) -> np.ndarray | None:
+    """(C, T) exposure instants, s, of every camera's frames on the first camera's clock
+    (:func:`capture_times` plus the rig's time offsets), or None when every camera exposes at
+    the same instants (nothing to resample)."""
     offsets = np.array([rig.time_offset_s(n) for n in capture.names])
-    times = np.asarray(base, dtype=np.float64) + offsets[:, None]
+    times = capture_times(capture, rate_hz) + offsets[:, None]
     same = np.abs(times - times[:1]) <= SAME_INSTANT_S
     if np.all(same | ~np.isfinite(times)):
         return None
@@ -147,3 +161,26 @@ def synchronise_blobs(
             ]
         )
     return out, dropped
+
+
+def blob_tracks(
+    blobs: Sequence[Sequence[Blobs | None]], *, max_step_px: float, min_frames: int = 5
+) -> list[np.ndarray]:
+    """Per camera, its blobs linked into 2D tracks (:func:`calib.timing.link_points`) as a
+    (T, K, 2) array of pixels, NaN where track k has no blob; tracks shorter than
+    ``min_frames`` (noise, reflections) are left out."""
+    out = []
+    for per in blobs:
+        xy = [np.zeros((0, 2)) if b is None else np.asarray(b[0]).reshape(-1, 2) for b in per]
+        ids, n = link_points(xy, max_step_px)
+        lengths = np.bincount(np.concatenate(ids), minlength=n) if n else np.zeros(0, int)
+        keep = np.flatnonzero(lengths >= min_frames)
+        column = np.full(n, -1)
+        column[keep] = np.arange(len(keep))
+        arr = np.full((len(per), len(keep), 2), np.nan)
+        for k, (row, pts) in enumerate(zip(ids, xy, strict=True)):
+            cols = column[row]
+            ok = cols >= 0
+            arr[k, cols[ok]] = pts[ok]
+        out.append(arr)
+    return out
