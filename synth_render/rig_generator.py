@@ -121,9 +121,10 @@ class RigSpec:
 def make_rig(spec: RigSpec, frame_rate_hz: float | None = None) -> Rig:
     """The rig described by ``spec`` (no randomness: the same spec gives the same rig).
 
-    When ``spec.time_offset_frames`` is given, the rig's metadata carries ``frame_rate_hz``
-    and every camera's ``time_offset_s`` (its offset in frames / ``frame_rate_hz``), which
-    is then required. Without offsets the metadata holds neither.
+    With ``frame_rate_hz`` and ``spec.time_offset_frames`` both given, the rig's metadata
+    carries ``frame_rate_hz`` and every camera's ``time_offset_s`` (its offset in frames /
+    ``frame_rate_hz``); :func:`synth_render.capture.render_capture` passes the scene's
+    ``[motion] rate_hz``. Otherwise the metadata holds neither (the cameras' geometry alone).
     """
     K = np.array(
         [
@@ -151,9 +152,7 @@ def make_rig(spec: RigSpec, frame_rate_hz: float | None = None) -> Rig:
             )
         )
     timing: dict[str, object] = {}
-    if spec.time_offset_frames:
-        if frame_rate_hz is None:
-            raise ValueError("time_offset_frames: the rig needs the frame rate they count in")
+    if spec.time_offset_frames and frame_rate_hz is not None:
         rate = float(frame_rate_hz)
         timing = {
             "frame_rate_hz": rate,
