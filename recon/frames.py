@@ -393,7 +393,7 @@ class Capture:
         """``"common"`` when every camera's times are on one shared clock; ``"own"`` when some
         camera's are on its own clock (their offsets from the others are unknown); None
         without times."""
-        if self.times is None:
+        if not self.streams or any(s.times is None for s in self.streams):
             return None
         if all(s.clock is Clock.COMMON for s in self.streams):
             return Clock.COMMON

@@ -55,6 +55,7 @@ __all__ = [
     "CameraTimes",
     "Clock",
     "TimesKind",
+    "check_array_times",
     "container_times",
     "file_times",
     "median_interval_s",
@@ -79,7 +80,6 @@ _MAX_INT_DIGITS = 18
 _INT = re.compile(r"[+-]?\d+(\.0*)?")
 _FLOAT = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
 _CLOCK_LINE = re.compile(r"#\s*clock\s*[:=]\s*(\S+)\s*$", re.IGNORECASE)
-_SHOWN = 5
 
 
 class Clock(StrEnum):
@@ -212,7 +212,7 @@ def _read_lines(path: Path, what: str) -> list[tuple[int, str]]:
         line = text[: text.index("\x00")].count("\n") + 1
         raise InputFileError(f"{what} {path}, line {line}: holds a NUL byte; not a CSV text file")
     out = []
-    for i, raw in enumerate(text.splitlines(), start=1):
+    for i, raw in enumerate(text.split("\n"), start=1):  # line numbers as an editor counts
         s = raw.strip()
         if s:
             out.append((i, s))

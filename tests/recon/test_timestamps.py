@@ -198,3 +198,12 @@ def test_median_interval_counts_frames_across_a_gap():
     assert median_interval_s([0, 1, 3, 4], [0.0, 0.1, 0.3, 0.4]) == pytest.approx(0.1)
     assert median_interval_s([0, 1, 2], [0.0, np.nan, 0.2]) == pytest.approx(0.1)
     assert np.isnan(median_interval_s([0], [0.0]))
+
+
+def test_windows_line_ends_and_blank_lines_keep_the_line_numbers(tmp_path):
+    p = tmp_path / "t.csv"
+    p.write_bytes(HEADER.replace("\n", "\r\n").encode() + b"0,0,0,1.0\r\n\r\n1,0,1,oops\r\n")
+    with pytest.raises(InputFileError, match=r"line 4: frame_time 'oops' is not a number"):
+        read_timestamps_table(p, ["cam_0"])
+    p.write_bytes(HEADER.encode() + b"0,0,0,1.0\r\n\r\n1,0,1,1.1\r\n")
+    assert read_timestamps_table(p, ["cam_0"])["cam_0"].lines.tolist() == [2, 4]
