@@ -36,6 +36,7 @@ import logging
 import os
 import re
 from collections.abc import Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -608,6 +609,18 @@ def _sniff_header(path: Path) -> str | None:
     return None
 
 
+@contextmanager
+def _found(path: Path):
+    """Refusals of a file found in the capture folder say how to do without it."""
+    try:
+        yield
+    except InputFileError as exc:
+        raise type(exc)(
+            f"{exc} ({path.name} was found in the capture folder and read as its frame times; "
+            "if it is something else, move it out)"
+        ) from None
+
+
 def file_times(
     root: str | os.PathLike,
     camera_names: Sequence[str],
@@ -657,10 +670,12 @@ def file_times(
         )
     if has_table:
         log.info("capture %s: frame times from %s (found in the capture folder)", base, table)
-        return read_timestamps_table(table, camera_names)
+        with _found(table):
+            return read_timestamps_table(table, camera_names)
     out = {}
     for name in own:
-        out[name] = read_camera_times(base / f"{name}.csv", name)
+        with _found(base / f"{name}.csv"):
+            out[name] = read_camera_times(base / f"{name}.csv", name)
     if out:
         log.info(
             "capture %s: frame times from %s (found in the capture folder)",

@@ -232,3 +232,21 @@ def test_info_shows_the_times(tmp_path, capsys):
     (tmp_path / "b.csv").unlink()
     text = describe(tmp_path).format()
     assert "frame times" not in text and "spread" not in text and "interval" not in text
+
+
+def test_a_found_file_that_is_something_else_says_to_move_it(tmp_path):
+    _images(tmp_path / "a", range(2))
+    _images(tmp_path / "b", range(2))
+    (tmp_path / "timestamps.csv").write_text("when,what\n1,start\n")
+    with pytest.raises(InputFileError) as e:
+        open_capture(tmp_path, ["a", "b"])
+    msg = str(e.value)
+    assert "line 1: no column sync_index, cam_id, frame_index, frame_time" in msg
+    assert msg.endswith(
+        "(timestamps.csv was found in the capture folder and read as its frame times; if it is "
+        "something else, move it out)"
+    )
+    (tmp_path / "timestamps.csv").unlink()
+    (tmp_path / "a.csv").write_text("x,y\n")
+    with pytest.raises(InputFileError, match=r"a\.csv was found in the capture folder"):
+        open_capture(tmp_path, ["a", "b"])
