@@ -1,4 +1,5 @@
-"""``jcor render SCENE.toml -o DIR [--preview]``: render a synthetic capture with known truth."""
+"""``jcor render SCENE.toml -o DIR [--preview] [--in-sync]``: render a synthetic capture with
+known truth."""
 
 from __future__ import annotations
 
@@ -38,6 +39,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also write DIR/preview.png, a contact sheet of the cameras",
     )
+    parser.add_argument(
+        "--in-sync",
+        action="store_true",
+        help="render every camera at the first camera's instants, whatever the scene's "
+        "[rig] time_offset_frames (the same scene, synchronised)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -60,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
     scene = load_scene(scene_file)
     if args.seed is not None:
         scene = dataclasses.replace(scene, seed=args.seed)
+    if args.in_sync:
+        scene = scene.in_sync()
     with outputs:
         out = render_capture(scene, work, progress=not args.no_progress, preview=args.preview)
     log.info("wrote %s (rig %s, truth %s)", target, out.rig.name, out.truth.relative_to(out.root))

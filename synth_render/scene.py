@@ -144,6 +144,11 @@ class Scene:
     board: BoardSpec = field(default_factory=BoardSpec)
     wand: WandSpec = field(default_factory=WandSpec)
 
+    def in_sync(self) -> Scene:
+        """The same scene with every camera exposing at the first camera's instants
+        (``[rig] time_offset_frames = []``); everything else, the seed included, is kept."""
+        return dataclasses.replace(self, rig=dataclasses.replace(self.rig, time_offset_frames=()))
+
     def __post_init__(self) -> None:
         check_ranges(self)
         rate = self.motion.rate_hz

@@ -34,10 +34,6 @@ TINY = {
 }
 
 
-def _in_sync(scene):
-    return dataclasses.replace(scene, rig=dataclasses.replace(scene.rig, time_offset_frames=()))
-
-
 def _motions(scene):
     """The trial's motion, the board's key poses and the wand's path, drawn from the
     capture's streams in its order (synth_render.capture.render_capture)."""
@@ -131,8 +127,11 @@ def test_the_unsynced_scene_and_the_same_scene_in_sync():
     assert scene.rig.time_offset_frames == OFFSETS and scene.motion.rate_hz == 120.0
     assert scene.motion.cycle_s == 0.5 and scene.captures.wand_frames == 240
     assert (scene.rig.width_px, scene.rig.height_px) == (640, 512)
-    synced = _in_sync(scene)
-    assert synced.rig.synchronised
+    synced = scene.in_sync()
+    assert synced.rig.synchronised and synced.seed == scene.seed
+    assert synced == dataclasses.replace(
+        scene, rig=dataclasses.replace(scene.rig, time_offset_frames=())
+    )
     # the override in the scene's own terms gives the same scene
     doc = {"rig": {"width_px": 640, "height_px": 512, "focal_px": 900.0}, "seed": 2}
     doc |= {"motion": {"cycles": 2, "cycle_s": 0.5}}
@@ -277,7 +276,7 @@ def renders(tmp_path_factory, gl_context):
     return (
         scene,
         render_capture(scene, root / "unsynced"),
-        render_capture(_in_sync(scene), root / "synced"),
+        render_capture(scene.in_sync(), root / "synced"),
     )
 
 
@@ -513,3 +512,32 @@ def test_an_exposure_blurs_the_wand_along_its_motion(tmp_path, gl_context):
                 checked += 1
     assert checked >= 18  # of 24 marker views
     assert np.median(spreads) > 1.5  # px: the blur is well resolved
+
+
+def test_render_in_sync_from_the_command_line(tmp_path, gl_context):
+    """``jcor render --in-sync`` renders the scene as if it had no time offsets."""
+    from jcor.cli import main
+
+    p = tmp_path / "s.toml"
+    p.write_text(
+        "[motion]\ncycles = 1\ncycle_s = 0.25\nrate_hz = 8\n"
+        "[rig]\nwidth_px = 160\nheight_px = 128\nfocal_px = 250\n"
+        "time_offset_frames = [0.0, 0.5, -0.5, 1.0]\n"
+        "[render]\nsupersample = 1\n"
+        "[captures]\nboard_frames = 0\nwand_frames = 2\nstatic_frames = 0\n"
+    )
+    args = ["render", str(p), "--no-progress", "-o"]
+    assert main([*args, str(tmp_path / "in_sync"), "--in-sync"]) == 0
+    assert main([*args, str(tmp_path / "offsets")]) == 0
+    plain = tmp_path / "plain.toml"
+    plain.write_text(p.read_text().replace("time_offset_frames = [0.0, 0.5, -0.5, 1.0]", ""))
+    assert main(["render", str(plain), "--no-progress", "-o", str(tmp_path / "plain")]) == 0
+    for cap in ("trial", "wand"):
+        for n in range(2):
+            name = f"{cap}/cam1/{n:06d}.png"
+            image = (tmp_path / "in_sync" / name).read_bytes()
+            assert image == (tmp_path / "plain" / name).read_bytes()
+            assert image != (tmp_path / "offsets" / name).read_bytes()
+    truth = json.loads((tmp_path / "in_sync" / "truth" / "truth.json").read_text())
+    assert truth["timing"]["synchronised"] is True
+    assert truth["scene"]["rig"]["time_offset_frames"] == []
