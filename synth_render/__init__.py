@@ -11,6 +11,7 @@ Data flow::
         ──finger, hand, motion, trial──►  (T, 3) joint angles, (T, M, 3) mm marker tracks,
                                           (T, 4, 3) mm joint centres, (T, 4, 4) body poses
         ──targets──►  (T, 4, 4) poses of the ChArUco board and the wand
+        ──shutter──►  (C, T, S) instants each camera's frames show (time offsets, exposure)
         ──render (distortion, glcamera)──►  (H, W) float images in [0, 1] per camera
         ──sensor──►  (H, W) uint8 images (exposure, blur, noise)
         ──capture──►  capture folder on disk, with rig.toml, wand.toml and the truth
@@ -27,6 +28,7 @@ Modules, in that order:
 - :mod:`synth_render.trial`: a hand trial with its truth and the bodies the renderer draws;
 - :mod:`synth_render.targets`: the calibration targets (board, wand, static frame);
 - :mod:`synth_render.visibility`: which camera sees which marker (the expected gaps);
+- :mod:`synth_render.shutter`: when each camera exposes (per-camera time offsets, exposure);
 - :mod:`synth_render.render`: offscreen rendering of bodies seen by a rig, with
   :mod:`synth_render.distortion` (lens distortion by remapping) and
   :mod:`synth_render.glcamera` (OpenCV to OpenGL camera axes);
@@ -44,5 +46,7 @@ Modules, in that order:
 Shapes used throughout (``C`` cameras, ``T`` frames, ``M`` markers): ``(T, M, 3)`` marker
 tracks in mm (world frame, or the wrist frame {w} where named); ``(T, 3)`` joint angles in
 degrees (DIP, PIP, MCP); ``(T, 4, 3)`` joint centres TIP, DIP, PIP, MCP in mm; ``(T, 4, 4)``
-poses ``world_from_body``; ``(H, W)`` images; ``(T, C, M)`` visibility.
+poses ``world_from_body`` (``(C, T, 4, 4)`` per camera, ``(C, T, S, 4, 4)`` per exposure
+sample); ``(C, T, S)`` instants in fractional frames; ``(H, W)`` images; ``(T, C, M)``
+visibility.
 """

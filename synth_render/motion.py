@@ -6,6 +6,12 @@ next cycle. Each joint has its own amplitude and pace (a lag within the cycle), 
 joints do not move in lock-step. On top of that the whole hand moves rigidly,
 ``world_from_wrist(t)``, so that the wrist frame is exercised.
 
+Both are functions of time: :meth:`FlexionMotion.path` and :meth:`RigidMotion.path` draw the
+random choices once and give a :class:`FlexionPath` / :class:`RigidPath` that can be evaluated
+at any instant (between frames, before the first, after the last), continuously, for cameras
+that expose between the trial's frames. At the frame times they give exactly the frame-sampled
+motion.
+
 Shapes: ``(T,)`` times in s; ``(T, 3)`` joint angles in degrees (DIP, PIP, MCP);
 ``(T, 3, 3)`` rotations and ``(T, 3)`` translations (mm) of ``world_from_wrist``.
 """
