@@ -49,8 +49,8 @@ class RigSpec:
         Cameras are named ``<prefix>0``, ``<prefix>1``, ...
     time_offset_frames : (n_cameras,) float or ()
         When each camera exposes its frames relative to the first camera's clock, in frames
-        (positive: later; fractions allowed). Empty: every camera in sync. At most
-        :data:`MAX_TIME_OFFSET_FRAMES` either way.
+        (positive: later; fractions allowed); the first is therefore 0. Empty: every camera in
+        sync. At most :data:`MAX_TIME_OFFSET_FRAMES` either way.
     """
 
     n_cameras: int = 4
@@ -103,6 +103,11 @@ class RigSpec:
             raise ValueError(
                 f"time_offset_frames: each offset must be a finite number of frames within "
                 f"±{MAX_TIME_OFFSET_FRAMES:g}, got {list(self.time_offset_frames)}"
+            )
+        if off.size and off[0] != 0:
+            raise ValueError(
+                f"time_offset_frames: the first camera's offset must be 0, as the offsets are "
+                f"on its clock; got {off[0]:g} (subtract it from every offset)"
             )
         object.__setattr__(self, "time_offset_frames", tuple(float(v) for v in off))
 

@@ -87,6 +87,10 @@ def test_the_key_gives_each_camera_its_offset(tmp_path):
             r"\[rig\] time_offset_frames: expected a list of numbers, each finite",
         ),
         (
+            "[rig]\ntime_offset_frames = [0.5, 0.4, 0.0, 0.0]\n",
+            r"\[rig\] time_offset_frames: the first camera's offset must be 0, .* got 0\.5",
+        ),
+        (
             "[rig]\ntime_offset_frames = 0.4\n",
             r"\[rig\] time_offset_frames: expected a list of numbers",
         ),
