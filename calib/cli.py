@@ -15,9 +15,12 @@ examples:
   jcor calibrate capture/ --board charuco:7x5:40:30:DICT_5X5_100 -o rig.toml --report calib/
   jcor calibrate capture/ --board charuco:7x5:40:30 --origin board --up z -o rig.toml
   jcor calibrate wand_capture/ --wand linear3 --intrinsics rig.toml -o rig_wand.toml
+  jcor calibrate wand_capture/ --wand linear3 --intrinsics rig.toml --sync -o rig_wand.toml
 
 CAPTURE holds one folder of frames (or one video <camera>.<ext>) per camera; frames are
-matched by index. --wand takes a wand TOML file or a built-in name (linear3, tee5, lframe4).
+paired by the number their file names end in (videos: by position). Cameras that are not
+synchronised: --sync measures their time offsets (--timestamps gives their frame times).
+--wand takes a wand TOML file or a built-in name (linear3, tee5, lframe4).
 """
 
 
@@ -116,6 +119,29 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="robust loss scale, px",
     )
     parser.add_argument(
+        "--timestamps",
+        default=None,
+        metavar="TABLE",
+        help="the frames' capture times, one table for all cameras (caliscope's "
+        "timestamps.csv); by default CAPTURE/timestamps.csv or CAPTURE/<camera>.csv when there",
+    )
+    parser.add_argument(
+        "--sync",
+        action="store_true",
+        help="the cameras are not synchronised: measure their time offsets from the moving "
+        "wand (or board) as a step of the calibration and write them into the rig, with the "
+        "residual curves as <rig stem>.sync.png beside it",
+    )
+    parser.add_argument(
+        "--rate",
+        dest="rate_hz",
+        type=checked(float, at_least(1e-6)),
+        default=None,
+        metavar="HZ",
+        help="frame rate of the capture, for time offsets (default: the --intrinsics rig's, "
+        "the video's, or 120 Hz)",
+    )
+    parser.add_argument(
         "--every",
         type=checked(int, at_least(1)),
         default=1,
@@ -159,7 +185,7 @@ def _calibrate(args: argparse.Namespace):
     progress = not args.no_progress
     intrinsics = read_rig(args.intrinsics) if args.intrinsics else None
     names = list(intrinsics.names) if intrinsics is not None else camera_names(args.capture)
-    capture = open_capture(args.capture, names)
+    capture = open_capture(args.capture, names, timestamps=args.timestamps)
     log.info("capture %s: cameras %s, %d frames", args.capture, ", ".join(names), capture.n_frames)
     every = args.every
     origin_frame = args.origin_frame
@@ -184,15 +210,19 @@ def _calibrate(args: argparse.Namespace):
             refine_intrinsics=args.refine_intrinsics,
             **common,
         )
-        result = calibrate_board(
-            board,
-            obs,
-            sizes,
-            names,
-            intrinsics=intrinsics,
-            options=options,
-            polarity_views=found.polarity_views,
-        )
+
+        def calibrate(o):
+            return calibrate_board(
+                board,
+                o,
+                sizes,
+                names,
+                intrinsics=intrinsics,
+                options=options,
+                polarity_views=found.polarity_views,
+            )
+
+        result = _in_time(args, calibrate, obs, capture, intrinsics)
     else:
         if intrinsics is None:
             raise JcorError(
@@ -207,7 +237,13 @@ def _calibrate(args: argparse.Namespace):
             keep_world=args.keep_world,
             **common,
         )
-        result = calibrate_wand(wand, obs, intrinsics, options=options)
+        result = _in_time(
+            args,
+            lambda o: calibrate_wand(wand, o, intrinsics, options=options),
+            obs,
+            capture,
+            intrinsics,
+        )
     rig = result.rig
     if args.origin_capture:
         rig = _static_origin(args, rig)
@@ -215,6 +251,65 @@ def _calibrate(args: argparse.Namespace):
     if args.report:
         write_report(args.report, result.report, obs, sizes)
     return result.report
+
+
+def sync_figure_path(args: argparse.Namespace):
+    """Where ``--sync`` draws the residual curves: ``<rig stem>.sync.png`` beside the rig."""
+    from pathlib import Path
+
+    out = Path(args.output)
+    return out.with_name(out.stem + ".sync.png")
+
+
+def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
+    """``calibrate(obs)`` with every camera's observations at the first camera's instants.
+
+    With ``--sync`` the offsets are measured as a step (:func:`calib.sync.calibrate_synchronised`);
+    otherwise those of the ``--intrinsics`` rig and the capture's timestamps are applied when
+    they say the cameras expose at different instants, and carried into the rig.
+    """
+    import logging
+    from dataclasses import replace
+
+    import numpy as np
+
+    from calib.sync import calibrate_synchronised, plot_sync_curves, synchronise
+    from calib.timing import SAME_INSTANT_S
+    from recon.frames import capture_rate_hz
+    from recon.timing import capture_times
+
+    log = logging.getLogger("calib.cli")
+    rig_rate = intrinsics.metadata.frame_rate_hz if intrinsics is not None else None
+    rate = args.rate_hz or rig_rate or capture_rate_hz(capture) or 120.0
+    base = capture_times(capture, rate)[:, :: args.every]
+    names = list(capture.names)
+    given = np.array(
+        [intrinsics.time_offset_s(n) if intrinsics is not None else 0.0 for n in names]
+    )
+    if args.sync:
+        result, sync = calibrate_synchronised(calibrate, obs, base, rate, offsets_s=given)
+        print(sync.format())
+        plot_sync_curves(sync, sync_figure_path(args))
+        log.info("wrote the time-offset curves to %s", sync_figure_path(args))
+        return result
+    times = base + given[:, None]
+    if np.all(np.abs(times - times[:1]) <= SAME_INSTANT_S):
+        return calibrate(obs)
+    log.info(
+        "the cameras expose at different instants (timestamps or the --intrinsics rig's time "
+        "offsets): their observations are resampled to %s's instants",
+        names[0],
+    )
+    result = calibrate(synchronise(obs, base, given)[0])
+    if intrinsics is None or intrinsics.synchronised:
+        return result
+    meta = replace(
+        result.rig.metadata,
+        frame_rate_hz=rate,
+        time_offset_s=dict(intrinsics.metadata.time_offset_s),
+        time_offset_sd_s=dict(intrinsics.metadata.time_offset_sd_s),
+    )
+    return replace(result, rig=replace(result.rig, metadata=meta))
 
 
 def _outputs(args: argparse.Namespace):
@@ -228,12 +323,15 @@ def _outputs(args: argparse.Namespace):
     inputs = [
         args.capture,
         args.intrinsics,
+        args.timestamps,
         file_input(args.wand),
         args.origin_capture,
         file_input(args.origin_target),
     ]
     outputs = OutputSet("jcor calibrate", inputs=inputs)
     outputs.file("-o", Path(args.output), suffixes=TOML_SUFFIXES + FILESTORAGE_SUFFIXES)
+    if args.sync:
+        outputs.file("--sync", sync_figure_path(args), suffixes=(".png",))
     if args.report:
         report = outputs.files_in("--report", Path(args.report))
         for name in ("report.txt", "report.json"):

@@ -30,11 +30,12 @@ Shapes: per camera ``(F_c, N_c, 2)`` distorted pixels (NaN where missing) and ``
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from calib.calibrate import CalibrationResult
 from calib.camera import Camera
 from calib.rig import Rig
 from calib.timing import resample, resampled_points
@@ -48,6 +49,7 @@ __all__ = [
     "SyncCurve",
     "SyncOptions",
     "SyncResult",
+    "calibrate_synchronised",
     "estimate_offsets",
     "plot_sync_curves",
     "synchronise",
@@ -130,6 +132,7 @@ class SyncResult:
         Each camera's robust RMS epipolar residual at the offsets.
     pairs : tuple of PairOffset
     curves : tuple of SyncCurve
+        Empty (and ``residual_px`` NaN) for a measurement with ``fit_geometry``.
     """
 
     names: tuple[str, ...]
@@ -175,36 +178,96 @@ class SyncResult:
 class _Pair:
     """The residual of cameras i and j against their relative offset."""
 
-    def __init__(self, ci: Camera, cj: Camera, xi, ti, xj, tj, truncate_px: float) -> None:
+    def __init__(
+        self,
+        ci: Camera,
+        cj: Camera,
+        xi,
+        ti,
+        xj,
+        tj,
+        truncate_px: float,
+        labelled: bool,
+        fit_geometry: bool = False,
+    ) -> None:
         Ri, ti_ = ci.cam_from_world.rotation, ci.cam_from_world.translation
         Rj, tj_ = cj.cam_from_world.rotation, cj.cam_from_world.translation
         R = Rj @ Ri.T
         t = tj_ - R @ ti_
         tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
         self.E = tx @ R  # x_j^T E x_i = 0 (normalised coordinates)
+        self.R, self.t = R, t
         self.fi = 0.5 * (ci.K[0, 0] + ci.K[1, 1])
         self.fj = 0.5 * (cj.K[0, 0] + cj.K[1, 1])
         self.xi = _homogeneous(ci, xi)  # (Fi, Ni, 3)
         self.uj = _normalised(cj, xj)  # (Fj, Nj, 2)
         self.ti, self.tj = ti, tj
         self.cap2 = truncate_px**2
+        self.labelled = labelled
+        self.fit_geometry = fit_geometry
+        if labelled and self.xi.shape[1] != self.uj.shape[1]:
+            raise ValueError("labelled points: every camera needs the same points")
+        if fit_geometry and not labelled:
+            raise ValueError("fit_geometry: needs labelled points")
 
     def terms(self, d_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Per frame of i: the sum of capped squared distances (px²) and their count, with j
         resampled at i's instants shifted by ``d_s``."""
         uj = resample(self.uj, self.tj, self.ti - d_s)  # (Fi, Nj, 2)
         xj = np.concatenate([uj, np.ones((*uj.shape[:2], 1))], axis=-1)
-        li = np.einsum("ab,fnb->fna", self.E, self.xi)  # lines in j of i's points
-        lj = np.einsum("ba,fmb->fma", self.E, xj)  # lines in i of j's points (E^T x_j)
+        E = self._fitted(xj) if self.fit_geometry else self.E
+        li = np.einsum("ab,fnb->fna", E, self.xi)  # lines in j of i's points
+        lj = np.einsum("ba,fmb->fma", E, xj)  # lines in i of j's points (E^T x_j)
         num = np.abs(np.einsum("fna,fma->fnm", self.xi, lj))  # |x_j^T E x_i|
         di = num / np.linalg.norm(lj[..., :2], axis=-1)[:, None, :] * self.fi
         dj = num / np.linalg.norm(li[..., :2], axis=-1)[:, :, None] * self.fj
         d2 = 0.5 * (di**2 + dj**2)  # (Fi, Ni, Nj)
         d2 = np.where(np.isfinite(d2), d2, np.inf)
-        best = d2.min(axis=2, initial=np.inf)
-        seen = np.isfinite(self.xi[..., 0]) & np.isfinite(uj[..., 0]).any(axis=1)[:, None]
+        if self.labelled:  # point n of i is point n of j
+            best = np.diagonal(d2, axis1=1, axis2=2)
+            seen = np.isfinite(self.xi[..., 0]) & np.isfinite(uj[..., 0])
+        else:  # the nearest point of j, whichever it is
+            best = d2.min(axis=2, initial=np.inf)
+            seen = np.isfinite(self.xi[..., 0]) & np.isfinite(uj[..., 0]).any(axis=1)[:, None]
         best = np.where(seen, np.minimum(best, self.cap2), 0.0)
         return best.sum(axis=1), seen.sum(axis=1)
+
+    def _fitted(self, xj: np.ndarray) -> np.ndarray:
+        """The essential matrix of the relative pose that best fits the corresponding points
+        at this offset: the cameras' relative pose refined (robust Sampson distance, px)
+        from where the rig puts it."""
+        from scipy.optimize import least_squares
+        from scipy.spatial.transform import Rotation
+
+        a = self.xi.reshape(-1, 3)
+        b = xj.reshape(-1, 3)
+        ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+        a, b = a[ok], b[ok]
+        if len(a) < 8:
+            return np.full((3, 3), np.nan)
+        R0, t0 = self.R, self.t / np.linalg.norm(self.t)
+        e1 = np.cross(t0, [1.0, 0, 0] if abs(t0[0]) < 0.9 else [0, 1.0, 0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(t0, e1)
+        f = 0.5 * (self.fi + self.fj)
+
+        def essential(p):
+            R = Rotation.from_rotvec(p[:3]).as_matrix() @ R0
+            t = t0 + p[3] * e1 + p[4] * e2
+            t = t / np.linalg.norm(t)
+            tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+            return tx @ R
+
+        def sampson(p):
+            E = essential(p)
+            la, lb = a @ E.T, b @ E  # E x_i (lines in j), E^T x_j (lines in i)
+            num = np.einsum("na,na->n", b, la)
+            den = np.sqrt(la[:, 0] ** 2 + la[:, 1] ** 2 + lb[:, 0] ** 2 + lb[:, 1] ** 2)
+            return num / den * f
+
+        cap = np.sqrt(self.cap2)
+        r = least_squares(sampson, np.zeros(5), loss="cauchy", f_scale=0.2 * cap, x_scale=1e-3)
+        return essential(r.x)
 
     def residual(self, d_s: float, keep: np.ndarray | None = None) -> tuple[float, int]:
         s, n = self.terms(d_s)
@@ -233,7 +296,11 @@ def _minimise(f, lo: float, hi: float) -> float:
 
 
 def _pair_offset(pair: _Pair, i: int, j: int, names, rate: float, opt: SyncOptions):
-    """(PairOffset or None, why not) for one pair of cameras, in frames."""
+    """(PairOffset or None, why not) for one pair of cameras, in frames.
+
+    With a pose fitted at every trial offset (``pair.fit_geometry``, a first measurement
+    that a second with the rig's poses refines) the fine grid is five times coarser and the
+    uncertainty is not estimated (NaN)."""
     M = int(np.floor(opt.max_offset_frames))
     coarse = np.arange(-M, M + 1, dtype=float)
     res = np.array([pair.residual(m / rate) for m in coarse], dtype=object)
@@ -243,9 +310,8 @@ def _pair_offset(pair: _Pair, i: int, j: int, names, rate: float, opt: SyncOptio
     if not np.isfinite(r).any():
         return None, f"fewer than {opt.min_points} points seen by both at any offset"
     m0 = coarse[int(np.nanargmin(r))]
-    fine = np.arange(
-        m0 - opt.fine_range_frames, m0 + opt.fine_range_frames + 1e-9, opt.fine_step_frames
-    )
+    step = opt.fine_step_frames * (5 if pair.fit_geometry else 1)
+    fine = np.arange(m0 - opt.fine_range_frames, m0 + opt.fine_range_frames + 1e-9, step)
     rf = np.array([pair.residual(d / rate)[0] for d in fine])
     k = int(np.nanargmin(rf))
     lo = fine[max(k - 1, 0)]
@@ -268,6 +334,8 @@ def _pair_offset(pair: _Pair, i: int, j: int, names, rate: float, opt: SyncOptio
             names[j],
             int(m0),
         )
+    if pair.fit_geometry:
+        return PairOffset(i, j, best, np.nan, n_best, r_best), ""
     # jackknife over contiguous stretches of i's frames
     Fi = len(pair.ti)
     edges = np.linspace(0, Fi, opt.blocks + 1).astype(int)
@@ -297,6 +365,9 @@ def estimate_offsets(
     times: Sequence[np.ndarray],
     rate_hz: float,
     options: SyncOptions | None = None,
+    *,
+    labelled: bool = False,
+    fit_geometry: bool = False,
 ) -> SyncResult:
     """Each camera's time offset relative to the first, from moving 2D points.
 
@@ -311,6 +382,14 @@ def estimate_offsets(
         When each frame was exposed by the camera's own account, s.
     rate_hz : float
     options : SyncOptions
+    labelled : bool
+        Point n is the same point in every camera (board corners, wand markers in wand
+        order); otherwise each point is compared with the nearest point of the other camera.
+    fit_geometry : bool
+        Do not trust the cameras' poses (a rig calibrated before the offsets were known bends
+        to absorb them): for each pair and trial offset, refine the pair's relative pose from
+        the rig's to fit the labelled points, and take the residual of that fit. Needs
+        ``labelled``.
 
     Raises
     ------
@@ -332,7 +411,17 @@ def estimate_offsets(
     why: dict[tuple[int, int], str] = {}
     for i in range(C):
         for j in range(i + 1, C):
-            pair = _Pair(cameras[i], cameras[j], pts[i], tms[i], pts[j], tms[j], opt.truncate_px)
+            pair = _Pair(
+                cameras[i],
+                cameras[j],
+                pts[i],
+                tms[i],
+                pts[j],
+                tms[j],
+                opt.truncate_px,
+                labelled,
+                fit_geometry,
+            )
             pairs[(i, j)] = pair
             po, reason = _pair_offset(pair, i, j, names, rate_hz, opt)
             if po is None:
@@ -350,7 +439,10 @@ def estimate_offsets(
                     po.residual_px,
                 )
     offsets, sd = _combine(found, C, names, why)
-    curves, residual = _curves(pairs, offsets, rate_hz, names, opt)
+    if fit_geometry:  # a first measurement: its curves would cost a pose fit per point
+        curves, residual = (), np.array([np.nan] * C)
+    else:
+        curves, residual = _curves(pairs, offsets, rate_hz, names, opt)
     return SyncResult(names, float(rate_hz), offsets, sd, residual, tuple(found), curves)
 
 
@@ -382,7 +474,7 @@ def _combine(found, C: int, names, why) -> tuple[np.ndarray, np.ndarray]:
         if p.i > 0:
             A[r, p.i - 1] -= 1.0
         b[r] = p.offset_frames
-        w[r] = 1.0 / max(p.sd_frames, _SD_FLOOR_FRAMES) ** 2
+        w[r] = 1.0 / max(p.sd_frames, _SD_FLOOR_FRAMES) ** 2 if np.isfinite(p.sd_frames) else 1.0
     N = A.T @ (w[:, None] * A)
     cov = np.linalg.inv(N)
     x = cov @ (A.T @ (w * b))
@@ -443,6 +535,78 @@ def synchronise(points, times, offsets_s, at=None) -> tuple[np.ndarray, np.ndarr
     tt = np.asarray(times, dtype=np.float64) + np.asarray(offsets_s, dtype=np.float64)[:, None]
     ref = tt[0] if at is None else np.asarray(at, dtype=np.float64)
     return resampled_points(points, tt, ref), ref
+
+
+def calibrate_synchronised(
+    calibrate: Callable[[np.ndarray], CalibrationResult],
+    observations,
+    times,
+    rate_hz: float,
+    *,
+    offsets_s=None,
+    options: SyncOptions | None = None,
+    rounds: int = 2,
+) -> tuple[CalibrationResult, SyncResult]:
+    """A calibration of unsynchronised cameras, with their time offsets measured as a step.
+
+    A calibration of unsynchronised cameras bends to absorb their offsets, so the offsets are
+    first measured without the rig's poses: each pair's essential matrix is fitted to the
+    labelled points at each trial offset (``fit_geometry``). The observations are brought to
+    the first camera's instants with them and calibrated; the offsets are measured again
+    with that rig from the observations as filmed, and the calibration repeated, ``rounds``
+    times or until the offsets change by less than 0.005 frame. ``offsets_s`` (e.g. from an
+    earlier rig) replaces the first, pose-free measurement.
+
+    Parameters
+    ----------
+    calibrate : callable (C, F, N, 2) -> CalibrationResult
+        E.g. ``lambda obs: calibrate_wand(wand, obs, intrinsics)``.
+    observations : (C, F, N, 2) float
+        Labelled points (board corners, wand markers), NaN where unseen.
+    times : (C, F) float
+        When each camera exposed each frame by its own account (frame number / rate, or
+        timestamps), s.
+    rate_hz : float
+
+    Returns
+    -------
+    result : CalibrationResult
+        Its rig carries the offsets, their uncertainties and the rate.
+    sync : SyncResult
+        The last measurement (its curves for :func:`plot_sync_curves`).
+    """
+    if rounds < 1:
+        raise ValueError("rounds: at least 1 (one measurement of the offsets)")
+    obs = np.asarray(observations, dtype=np.float64)
+    tt = np.asarray(times, dtype=np.float64)
+    if offsets_s is None or not np.any(offsets_s):
+        cams = calibrate(obs).rig.cameras  # its intrinsics; its poses bend to the offsets
+        first = estimate_offsets(
+            cams,
+            list(obs),
+            list(tt),
+            rate_hz,
+            options,
+            labelled=True,
+            fit_geometry=True,
+        )
+        log.info("time offsets without the poses: %s frames", np.round(first.offset_frames, 4))
+        current = first.offset_s
+    else:
+        current = np.asarray(offsets_s, dtype=np.float64)
+    result = calibrate(synchronise(obs, tt, current)[0])
+    sync = None
+    for r in range(rounds):
+        sync = estimate_offsets(
+            result.rig.cameras, list(obs), list(tt), rate_hz, options, labelled=True
+        )
+        change = float(np.max(np.abs(sync.offset_s - current))) * rate_hz
+        log.info("time offsets, round %d: %s frames", r + 1, np.round(sync.offset_frames, 4))
+        current = sync.offset_s
+        result = calibrate(synchronise(obs, tt, current)[0])
+        if change < 0.005:
+            break
+    return replace(result, rig=sync.applied_to(result.rig)), sync
 
 
 def plot_sync_curves(result: SyncResult, path, *, title: str | None = None):

@@ -50,6 +50,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "strict",
         help="fail when cameras hold different numbers of frames",
     )
+    parser.add_argument(
+        "--timestamps",
+        default=None,
+        metavar="TABLE",
+        help="the frames' capture times, one table for all cameras (caliscope's "
+        "timestamps.csv); by default CAPTURE/timestamps.csv or CAPTURE/<camera>.csv when there",
+    )
+    add_option(
+        parser,
+        "--no-sync",
+        ReconOptions,
+        "synchronise",
+        dest="synchronise",
+        help="pair the frames by number as if the cameras were in sync, ignoring the rig's time "
+        "offsets and the capture's timestamps",
+    )
     add_option(
         parser,
         "--rate",
@@ -179,6 +195,8 @@ def run(args: argparse.Namespace) -> int:
         initial_labels=initial,
         initial_frame=frame,
         initial_labels_source=None if args.labels is None else f"labels file {args.labels}",
+        synchronise=args.synchronise,
+        timestamps=args.timestamps,
     )
     with outputs:
         result = reconstruct(args.capture, args.rig, markerset, options)
@@ -199,7 +217,14 @@ def _outputs(args: argparse.Namespace):
     from recon.output import summary_path
     from recon.rename import map_file
 
-    inputs = [args.capture, args.rig, file_input(args.markers), args.labels, map_file(args.rename)]
+    inputs = [
+        args.capture,
+        args.rig,
+        args.timestamps,
+        file_input(args.markers),
+        args.labels,
+        map_file(args.rename),
+    ]
     outputs = OutputSet("jcor reconstruct", inputs=inputs)
     for p in args.output:
         outputs.file("-o", Path(p), suffixes=SUFFIXES)

@@ -6,6 +6,7 @@ that :func:`recon.pipeline.reconstruct` uses.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -79,6 +80,9 @@ class ReconOptions:
         Bring every camera's blobs to the first camera's instants (:mod:`recon.timing`) when
         the rig's time offsets or the capture's timestamps say the cameras expose at
         different instants. False pairs frames by number as if the cameras were in sync.
+    timestamps : path or None
+        A table of the frames' capture times for all cameras (caliscope's
+        ``timestamps.csv``, :func:`recon.frames.open_capture`); None finds the capture's own.
     blob_step_px : float
         Largest move of a marker's blob between consecutive frames of one camera, px: the 2D
         tracks that carry unsynchronised cameras' blobs to common instants link blobs within
@@ -106,6 +110,7 @@ class ReconOptions:
     blank_camera_frac: float = field(default=0.5, metadata={"range": between(0.0, 1.0)})
     noise_blobs_per_marker: float = field(default=5.0, metadata={"range": POSITIVE})
     synchronise: bool = True
+    timestamps: str | os.PathLike | None = None
     blob_step_px: float = field(default=25.0, metadata={"range": POSITIVE})
 
     def __post_init__(self) -> None:

@@ -83,6 +83,7 @@ def open_inputs(
     markerset: MarkerSet | str | os.PathLike | None,
     *,
     strict: bool = False,
+    timestamps: str | os.PathLike | None = None,
 ) -> tuple[Capture, Rig, MarkerSet]:
     """The capture, rig and marker set of a reconstruction, from objects or from files.
 
@@ -103,7 +104,7 @@ def open_inputs(
     else:
         ms = read_markerset(markerset)
     if not isinstance(capture, Capture):
-        return open_capture(capture, rig.names, strict=strict), rig, ms
+        return open_capture(capture, rig.names, strict=strict, timestamps=timestamps), rig, ms
     unknown = [n for n in capture.names if n not in rig.names]
     if unknown:
         raise JcorError(
@@ -193,7 +194,9 @@ def reconstruct(
     from recon.rigidfill import fill_gaps_rigid
 
     opt = options or ReconOptions()
-    cap, rig, ms = open_inputs(capture, rig, markerset, strict=opt.strict)
+    cap, rig, ms = open_inputs(
+        capture, rig, markerset, strict=opt.strict, timestamps=opt.timestamps
+    )
     if cap.n_frames == 0:
         raise JcorError("the capture holds no frames")
     if opt.initial_labels is not None and opt.initial_frame >= cap.n_frames:

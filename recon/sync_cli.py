@@ -45,6 +45,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="the residual-against-offset curves (default: <rig stem>.sync.png beside the rig "
         "written)",
     )
+    parser.add_argument(
+        "--timestamps",
+        default=None,
+        metavar="TABLE",
+        help="the frames' capture times, one table for all cameras (caliscope's "
+        "timestamps.csv); by default CAPTURE/timestamps.csv or CAPTURE/<camera>.csv when there",
+    )
     add_option(
         parser,
         "--rate",
@@ -109,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
             + ("" if args.output is not None else " (the rig given is not a TOML file)")
         )
     figure = Path(args.figure) if args.figure else out.with_name(out.stem + ".sync.png")
-    inputs = [args.capture] + ([args.rig] if out != rig_path else [])
+    inputs = [args.capture, args.timestamps] + ([args.rig] if out != rig_path else [])
     outputs = OutputSet("jcor sync", inputs=inputs)
     outputs.file("-o", out, suffixes=(".toml",))
     outputs.file("--figure", figure, suffixes=(".png",))
@@ -128,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
             f"capture {args.capture}: no footage of camera(s) {', '.join(missing)} of the rig; "
             "the offsets of every camera are measured together (film them all)"
         )
-    cap = open_capture(args.capture, rig.names)
+    cap = open_capture(args.capture, rig.names, timestamps=args.timestamps)
     rate = args.rate_hz or rig.metadata.frame_rate_hz or capture_rate_hz(cap) or 120.0
     opt = ReconOptions(
         detect=DetectOptions(threshold=args.threshold),
