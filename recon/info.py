@@ -223,6 +223,9 @@ class CameraInfo:
         The calibration's reprojection RMS of this camera, from the rig metadata.
     views : int or None
         Views (frames) the calibration used for this camera.
+    time_offset_s, time_offset_sd_s : float or None
+        When the camera exposes relative to the first camera, and its uncertainty, s (None:
+        not measured).
     """
 
     name: str
@@ -234,6 +237,8 @@ class CameraInfo:
     center_mm: tuple[float, float, float]
     rms_px: float | None
     views: int | None
+    time_offset_s: float | None = None
+    time_offset_sd_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -250,6 +255,8 @@ class RigInfo:
     rms_px : float or None
         The calibration's overall reprojection RMS.
     wand_length_error_mean_mm, wand_length_error_sd_mm : float or None
+    frame_rate_hz : float or None
+        The rate the cameras' time offsets refer to.
     extra : mapping
         Other metadata keys of the file.
     """
@@ -264,6 +271,7 @@ class RigInfo:
     wand_length_error_mean_mm: float | None
     wand_length_error_sd_mm: float | None
     extra: Mapping[str, object]
+    frame_rate_hz: float | None = None
     kind: str = field(default="rig", init=False)
 
     def to_dict(self) -> dict:
@@ -293,6 +301,17 @@ class RigInfo:
         if self.extra:
             lines.append(
                 "other metadata: " + "; ".join(f"{k} = {v}" for k, v in self.extra.items())
+            )
+        timed = [c for c in self.cameras if c.time_offset_s is not None]
+        if timed and self.frame_rate_hz:
+            rate = self.frame_rate_hz
+            lines.append(
+                f"time offsets at {rate:g} Hz (frames, relative to {self.cameras[0].name}): "
+                + ", ".join(
+                    f"{c.name} {c.time_offset_s * rate:+.3f}"
+                    + ("" if c.time_offset_sd_s is None else f" ± {c.time_offset_sd_s * rate:.3f}")
+                    for c in timed
+                )
             )
         width = max(6, *(len(c.name) for c in self.cameras))
         lines.append(
@@ -337,6 +356,8 @@ def describe_rig(path: str | os.PathLike) -> RigInfo:
                 center_mm=tuple(float(v) for v in c.center_world),
                 rms_px=meta.camera_rms_px.get(c.name),
                 views=meta.camera_views.get(c.name),
+                time_offset_s=meta.time_offset_s.get(c.name),
+                time_offset_sd_s=meta.time_offset_sd_s.get(c.name),
             )
         )
     return RigInfo(
@@ -350,6 +371,7 @@ def describe_rig(path: str | os.PathLike) -> RigInfo:
         wand_length_error_mean_mm=meta.wand_length_error_mean_mm,
         wand_length_error_sd_mm=meta.wand_length_error_sd_mm,
         extra=dict(meta.extra),
+        frame_rate_hz=meta.frame_rate_hz,
     )
 
 

@@ -348,3 +348,23 @@ def test_a_file_in_metres_is_read_once_and_warned_about_once(tmp_path, caplog):
     assert caplog.text.count("the frame counts disagree") == 1
     traj, units = read_with_units(path)
     assert units == "m" and np.all(traj.positions == 250.0)
+
+
+def test_rig_time_offsets_in_frames_and_seconds(tmp_path, capsys):
+    rig = four_camera_rig()
+    meta = RigMetadata(
+        frame_rate_hz=120.0,
+        time_offset_s={"cam0": 0.0, "cam1": 0.4 / 120, "cam3": 2.7 / 120},
+        time_offset_sd_s={"cam0": 0.0, "cam1": 0.002 / 120, "cam3": 0.004 / 120},
+    )
+    path = write_rig(tmp_path / "rig.toml", dataclasses.replace(rig, metadata=meta))
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "time offsets at 120 Hz (frames, relative to cam0): cam0 +0.000 ± 0.000, " in out
+    assert "cam1 +0.400 ± 0.002, cam3 +2.700 ± 0.004" in out and "cam2 +" not in out
+    assert main(["info", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["frame_rate_hz"] == 120.0
+    assert info["cameras"][3]["time_offset_s"] == pytest.approx(2.7 / 120)
+    assert info["cameras"][2]["time_offset_s"] is None
+    assert "time offsets" not in describe(write_rig(tmp_path / "plain.toml", rig)).format()
