@@ -266,7 +266,10 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
 
     With ``--sync`` the offsets are measured as a step (:func:`calib.sync.calibrate_synchronised`);
     otherwise those of the ``--intrinsics`` rig and the capture's timestamps are applied when
-    they say the cameras expose at different instants, and carried into the rig.
+    they say the cameras expose at different instants, and carried into the rig. When the
+    observations are resampled, the report says how far apart in time pairing them by frame
+    number would have left them, and how many the resampling carried
+    (:func:`calib.timing.time_alignment`); with ``--sync``, also the offsets' uncertainty.
     """
     import logging
     from dataclasses import replace
@@ -274,7 +277,7 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
     import numpy as np
 
     from calib.sync import calibrate_synchronised, plot_sync_curves, synchronise
-    from calib.timing import SAME_INSTANT_S
+    from calib.timing import SAME_INSTANT_S, time_alignment
     from recon.frames import capture_rate_hz
     from recon.timing import capture_times
 
@@ -286,12 +289,21 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
     given = np.array(
         [intrinsics.time_offset_s(n) if intrinsics is not None else 0.0 for n in names]
     )
+
+    def noted(result, offsets_s, prefix: str = ""):
+        aligned = synchronise(obs, base, offsets_s)[0]
+        text = prefix + time_alignment(obs, base + offsets_s[:, None], aligned).to_text(names[0])
+        log.info("time spread: %s", text)
+        notes = (*result.report.notes, f"time spread: {text}")
+        return replace(result, report=replace(result.report, notes=notes))
+
     if args.sync:
         result, sync = calibrate_synchronised(calibrate, obs, base, rate, offsets_s=given)
         print(sync.format())
         plot_sync_curves(sync, sync_figure_path(args))
         log.info("wrote the time-offset curves to %s", sync_figure_path(args))
-        return result
+        sd_ms = 1000 * float(np.max(sync.sd_s))
+        return noted(result, sync.offset_s, f"offsets measured to {sd_ms:.1f} ms (sd) or better; ")
     times = base + given[:, None]
     if np.all(np.abs(times - times[:1]) <= SAME_INSTANT_S):
         return calibrate(obs)
@@ -300,7 +312,12 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
         "offsets): their observations are resampled to %s's instants",
         names[0],
     )
-    result = calibrate(synchronise(obs, base, given)[0])
+    if not np.any(given):
+        log.info(
+            "the timestamps say when each frame was stamped: a camera's constant delay between "
+            "exposing a frame and stamping it is not in them (--sync measures it)"
+        )
+    result = noted(calibrate(synchronise(obs, base, given)[0]), given)
     if intrinsics is None or intrinsics.synchronised:
         return result
     meta = replace(

@@ -15,18 +15,34 @@ frame's value unchanged, so a synchronised camera's observations pass through ex
 :func:`link_points` joins the unlabelled points of consecutive frames (marker blobs) into such
 tracks; board corners and wand markers already carry their identity.
 
+An observation that cannot be interpolated (the first or last frame of a camera's track, an
+instant next to a frame where the point is missing) is left out, not held at its own frame's
+instant: held, it would keep the very time difference the resampling removes, and those are
+the frames where a hand-held target enters or leaves the view, partly seen and fast.
+:func:`time_alignment` says how far apart in time the cameras' observations of each frame
+were and how many the resampling carried to the common instants.
+
 Shapes: ``(F, N, D)`` values over F frames of N tracks (NaN where missing); ``(F,)`` times in s.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from jcor.shapes import check_shape
 
-__all__ = ["SAME_INSTANT_S", "frame_times", "link_points", "resample", "resampled_points"]
+__all__ = [
+    "SAME_INSTANT_S",
+    "TimeAlignment",
+    "frame_times",
+    "link_points",
+    "resample",
+    "resampled_points",
+    "time_alignment",
+]
 
 SAME_INSTANT_S = 1e-7  # well below any frame interval (10 MHz), above float round-off of times
 
@@ -117,6 +133,90 @@ def resampled_points(points, times, at) -> np.ndarray:
         else:
             out[c] = resample(p[c], tt[c], x)
     return out
+
+
+@dataclass(frozen=True)
+class TimeAlignment:
+    """How far apart in time the cameras observed each frame, and what resampling carried.
+
+    Attributes
+    ----------
+    frame_spread_s : (F,) float
+        Per frame, the latest minus the earliest instant at which a camera observed it (only
+        cameras with an observation in that frame count), s; NaN where fewer than two did.
+        This is what pairing the frames by their number leaves.
+    observation_lag_s : (K,) float
+        For every observation of a camera other than the first, how far from the first
+        camera's instant of its frame it was taken, s (absolute).
+    observed, carried : int
+        Observations (a camera's point in a frame) before and after resampling.
+    """
+
+    frame_spread_s: np.ndarray
+    observation_lag_s: np.ndarray
+    observed: int
+    carried: int
+
+    @property
+    def n_frames(self) -> int:
+        """Frames observed by two or more cameras."""
+        return int(np.isfinite(self.frame_spread_s).sum())
+
+    @property
+    def median_spread_s(self) -> float:
+        s = self.frame_spread_s[np.isfinite(self.frame_spread_s)]
+        return float(np.median(s)) if s.size else float("nan")
+
+    @property
+    def max_spread_s(self) -> float:
+        s = self.frame_spread_s[np.isfinite(self.frame_spread_s)]
+        return float(s.max()) if s.size else float("nan")
+
+    def to_text(self, reference: str) -> str:
+        """One line: the spread that pairing by frame number leaves, and how many
+        observations resampling carried to ``reference``'s instants (where, on this clock,
+        they have no spread left)."""
+        left = self.observed - self.carried
+        return (
+            f"paired by frame number, the observations of one frame were taken up to "
+            f"{1000 * self.max_spread_s:.1f} ms apart ({1000 * self.median_spread_s:.1f} ms at "
+            f"the median, over {self.n_frames} frames seen by two or more cameras); resampled to "
+            f"{reference}'s instants: {self.carried} of {self.observed} observations, {left} "
+            "left out where a camera has no frame on both sides of the instant"
+        )
+
+
+def time_alignment(points, times, resampled) -> TimeAlignment:
+    """The time spread of labelled observations as filmed, and what resampling kept.
+
+    Parameters
+    ----------
+    points : (C, F, N, D) float
+        Observations as filmed, NaN where missing.
+    times : (C, F) float
+        When each camera exposed each frame, s, on one clock (the first camera's instants
+        are the reference); NaN where a frame has no time.
+    resampled : (C, F, N, D) float
+        The same observations at the first camera's instants (:func:`resampled_points`).
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 4:
+        raise ValueError(f"points: expected (C, F, N, D), got shape {p.shape}")
+    t = check_shape("times", times, p.shape[:2])
+    r = check_shape("resampled", resampled, p.shape)
+    seen = np.isfinite(p).all(axis=-1)  # (C, F, N)
+    frame_seen = seen.any(axis=-1) & np.isfinite(t)  # (C, F)
+    hi = np.where(frame_seen, t, -np.inf).max(axis=0)
+    lo = np.where(frame_seen, t, np.inf).min(axis=0)
+    spread = np.where(frame_seen.sum(axis=0) >= 2, hi - lo, np.nan)
+    lag = np.abs(t - t[:1])[1:, :, None]  # (C-1, F, 1)
+    lags = np.broadcast_to(lag, seen[1:].shape)[seen[1:]]
+    return TimeAlignment(
+        frame_spread_s=spread,
+        observation_lag_s=lags[np.isfinite(lags)],
+        observed=int(seen.sum()),
+        carried=int(np.isfinite(r).all(axis=-1).sum()),
+    )
 
 
 def link_points(frames: Sequence[np.ndarray], max_step_px: float, *, ambiguity: float = 2.0):
