@@ -146,8 +146,9 @@ class TimeAlignment:
         cameras with an observation in that frame count), s; NaN where fewer than two did.
         This is what pairing the frames by their number leaves.
     observation_lag_s : (K,) float
-        For every observation of a camera other than the first, how far from the first
-        camera's instant of its frame it was taken, s (absolute).
+        For every observation of a camera other than the first in a frame seen by two or
+        more cameras, how far from the first camera's instant of that frame it was taken, s
+        (absolute).
     observed, carried : int
         Observations (a camera's point in a frame) before and after resampling.
     """
@@ -208,9 +209,10 @@ def time_alignment(points, times, resampled) -> TimeAlignment:
     frame_seen = seen.any(axis=-1) & np.isfinite(t)  # (C, F)
     hi = np.where(frame_seen, t, -np.inf).max(axis=0)
     lo = np.where(frame_seen, t, np.inf).min(axis=0)
-    spread = np.where(frame_seen.sum(axis=0) >= 2, hi - lo, np.nan)
+    paired = frame_seen.sum(axis=0) >= 2  # (F,)
+    spread = np.where(paired, hi - lo, np.nan)
     lag = np.abs(t - t[:1])[1:, :, None]  # (C-1, F, 1)
-    lags = np.broadcast_to(lag, seen[1:].shape)[seen[1:]]
+    lags = np.broadcast_to(lag, seen[1:].shape)[seen[1:] & paired[None, :, None]]
     return TimeAlignment(
         frame_spread_s=spread,
         observation_lag_s=lags[np.isfinite(lags)],
