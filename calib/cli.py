@@ -278,12 +278,11 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
 
     from calib.sync import calibrate_synchronised, plot_sync_curves, synchronise
     from calib.timing import SAME_INSTANT_S, time_alignment
-    from recon.frames import capture_rate_hz
-    from recon.timing import capture_times
+    from recon.timing import capture_times, frame_rate_hz
 
     log = logging.getLogger("calib.cli")
     rig_rate = intrinsics.metadata.frame_rate_hz if intrinsics is not None else None
-    rate = args.rate_hz or rig_rate or capture_rate_hz(capture) or 120.0
+    rate = args.rate_hz or rig_rate or frame_rate_hz(capture) or 120.0
     base = capture_times(capture, rate)[:, :: args.every]
     names = list(capture.names)
     given = np.array(
@@ -298,15 +297,29 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
         return replace(result, report=replace(result.report, notes=notes))
 
     if args.sync:
+        if args.every > 1:
+            log.warning(
+                "--sync with --every %d: the offsets are measured and applied on every "
+                "%d-th frame only; use every frame for the best result",
+                args.every,
+                args.every,
+            )
         result, sync = calibrate_synchronised(calibrate, obs, base, rate, offsets_s=given)
         print(sync.format())
         plot_sync_curves(sync, sync_figure_path(args))
         log.info("wrote the time-offset curves to %s", sync_figure_path(args))
         sd_ms = 1000 * float(np.max(sync.sd_s))
-        return noted(result, sync.offset_s, f"offsets measured to {sd_ms:.1f} ms (sd) or better; ")
+        return noted(result, sync.offset_s, f"time offsets measured to {sd_ms:.1f} ms (sd); ")
     times = base + given[:, None]
-    if np.all(np.abs(times - times[:1]) <= SAME_INSTANT_S):
+    if np.all((np.abs(times - times[:1]) <= SAME_INSTANT_S) | ~np.isfinite(times)):
         return calibrate(obs)
+    if args.every > 1:
+        log.warning(
+            "--every %d with cameras exposed at different instants: each camera's observations "
+            "are interpolated across %d frames; use every frame for the best result",
+            args.every,
+            3 * args.every,
+        )
     log.info(
         "the cameras expose at different instants (timestamps or the --intrinsics rig's time "
         "offsets): their observations are resampled to %s's instants",

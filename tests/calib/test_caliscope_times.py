@@ -188,7 +188,7 @@ def test_measured_offsets_hold_the_cameras_delay_the_timestamps_leave_out(shared
     assert abs(synced.mean_mm - 54.0) < abs(times.mean_mm - 54.0)
     # the report: by frame number the exposures were up to 158.5 ms apart (139.2 ms median)
     (note,) = [n for n in runs["sync notes"] if n.startswith("time spread:")]
-    assert note.startswith("time spread: offsets measured to ")
+    assert note.startswith(f"time spread: time offsets measured to {sd_ms.max():.1f} ms (sd); ")
     assert "up to 158.5 ms apart (139.2 ms at the median" in note
     assert "2120 of 2196 observations, 76 left out" in note
 
