@@ -81,6 +81,8 @@ def plan(quick: bool, repeats: int | None, peers) -> list[tuple[str, str, list[s
     steps.append(
         ("demo", "benchmarks.bench_demo", None if quick else ["--repeats", str(repeats or 1)])
     )
+    # three validations of the unsynced scene (about six minutes): full runs only
+    steps.append(("sync", "benchmarks.bench_sync", None if quick else []))
     # Optional benchmarks (bench_recon, bench_detect) when present: run them with
     # their defaults, or with --quick when they take it.
     for extra in ("bench_recon", "bench_detect"):
@@ -183,6 +185,7 @@ def collect_targets() -> list[dict]:
         ("marker detection", "bench_detect_peers"),
         ("reconstruction chain", "bench_chain"),
         ("jcor demo (640×512 demo scene)", "bench_demo"),
+        ("cameras not synchronised (unsynced scene)", "bench_sync"),
         ("trajectory files", "bench_formats"),
     ):
         raw = _load(name)

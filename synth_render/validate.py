@@ -12,6 +12,14 @@ Output folder::
     OUT/trials/trial_K/...     each rendered trial with its truth
     OUT/trials/trial_K.c3d     the reconstruction
     OUT/report.md, OUT/validation.json, OUT/figures/*.png
+
+Cameras that are not synchronised (a scene with ``[rig] time_offset_frames``) are calibrated
+the way their user calibrates them: intrinsics from each camera's own board views; the rig
+from the wand with the time offsets measured as a step (:func:`calib.sync.calibrate_synchronised`,
+as ``jcor calibrate --sync`` runs it); the world frame from the static board; the trials
+reconstructed with the offsets applied. Beside that, the same captures without any
+correction (the wand calibrated as if in sync, the trials' frames paired by number) show what
+the offsets cost (:class:`TimingOutcome`).
 """
 
 from __future__ import annotations
@@ -28,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from calib.compare import CameraError, RigAlignment, align_rigs, calibration_errors
-from calib.rig import Rig, WorldFrame
+from calib.rig import Rig, UpAxis, WorldFrame
 from calib.transform import RigidTransform
 from estimate.link_models import LinkModel
 from jcor.errors import JcorError
@@ -55,6 +63,15 @@ class Targets:
     marker_rms_mm: float = 0.1
     d_mm: float = 0.2
     L_mm: float = 0.1
+    offset_frames: float = 0.05  # cameras not synchronised: each recovered time offset
+
+
+class TimeSync(StrEnum):
+    """Whether the validation measures the cameras' time offsets."""
+
+    AUTO = "auto"  # when the scene's cameras are not synchronised
+    MEASURE = "measure"  # always: the unsynchronised cameras' chain, even for a scene in sync
+    OFF = "off"  # never: frames paired by number, the rig as for cameras in sync
 
 
 class CalibrationTarget(StrEnum):
@@ -84,6 +101,18 @@ class ValidationOptions:
     centroid_fit : CentroidFit
         The trials' blob centroid: ``weighted`` (best for whole markers) or ``circle`` /
         ``ellipse`` (robust to markers the skin half hides).
+    unsynced_refine_all : bool
+        In the chain of unsynchronised cameras, the wand bundle adjustment refines every
+        intrinsic: focal length, principal point and distortion. Their board intrinsics come
+        from each camera's own views (no board view is shared at one instant), which fix the
+        principal point to tens of pixels on a small sensor; the wand, seen by every camera at
+        once once the offsets are known, fixes it well.
+    sync : TimeSync
+        ``auto``: when the scene's cameras are not synchronised, intrinsics from each
+        camera's own board views, the wand calibration with the time offsets measured as a
+        step, the world from the static board, the trials reconstructed with the offsets,
+        and beside them the uncorrected chain; a scene in sync as without it. ``measure``:
+        that chain whatever the scene. ``off``: the chain of cameras in sync.
     progress : bool
     targets : Targets
     """
@@ -93,6 +122,8 @@ class ValidationOptions:
     fix_k3: bool = True
     refine_intrinsics: bool = False
     centroid_fit: CentroidFit = CentroidFit.WEIGHTED
+    unsynced_refine_all: bool = True
+    sync: TimeSync = TimeSync.AUTO
     progress: bool = False
     targets: Targets = field(default_factory=Targets)
 
@@ -100,6 +131,7 @@ class ValidationOptions:
         check_ranges(self)
         object.__setattr__(self, "calibration", CalibrationTarget(self.calibration))
         object.__setattr__(self, "centroid_fit", CentroidFit(self.centroid_fit))
+        object.__setattr__(self, "sync", TimeSync(self.sync))
 
 
 @dataclass(frozen=True)
@@ -131,6 +163,52 @@ class TrialOutcome:
 
 
 @dataclass(frozen=True)
+class UncorrectedRun:
+    """The trials reconstructed without one correction, against the same truth."""
+
+    label: str  # what was left uncorrected
+    trials: list[TrialOutcome]  # those that could be reconstructed and estimated
+    failures: list[str] = field(default_factory=list)  # "trial_K: why" for the others
+
+
+@dataclass(frozen=True)
+class TimingOutcome:
+    """Cameras that are not synchronised: their offsets, and what leaving them out costs.
+
+    Attributes
+    ----------
+    names : tuple of str
+    rate_hz : float
+    true_offset_frames, offset_frames, sd_frames : list of float
+        Per camera, frames at ``rate_hz`` on the first camera's clock: the truth, the wand
+        calibration's measurement and its standard uncertainty.
+    uncorrected_cameras : list of CameraError
+        The wand calibration without the sync step (the cameras taken to be in sync), in the
+        same world (the static board), against the truth.
+    uncorrected_rms_px : float
+    uncorrected : list of UncorrectedRun
+        The trials with frames paired by number: with the uncorrected rig, and with the
+        corrected rig (the offsets measured but not applied to the trials).
+    sync : calib.sync.SyncResult
+        The wand step's last measurement (its residual curves, for the figure).
+    """
+
+    names: tuple[str, ...]
+    rate_hz: float
+    true_offset_frames: list[float]
+    offset_frames: list[float]
+    sd_frames: list[float]
+    uncorrected_cameras: list[CameraError]
+    uncorrected_rms_px: float
+    uncorrected: list[UncorrectedRun]
+    sync: object = None
+
+    @property
+    def offset_error_frames(self) -> list[float]:
+        return [m - t for m, t in zip(self.offset_frames, self.true_offset_frames, strict=True)]
+
+
+@dataclass(frozen=True)
 class Validation:
     """Everything the report needs."""
 
@@ -147,6 +225,7 @@ class Validation:
     out_dir: Path
     results: dict = field(default_factory=dict)  # model -> list of TrialResult (for figures)
     true_centres: list = field(default_factory=list)  # per trial: (T, 4, 3) in {w}, for figures
+    timing: TimingOutcome | None = None  # cameras not synchronised (the sync step ran)
 
 
 def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: ValidationOptions):
@@ -181,6 +260,115 @@ def calibrate_from_images(cal_dir: Path, true_names, scene: Scene, opts: Validat
     return calibrate_wand(wand, wobs, board_result.rig, options=options)
 
 
+def board_intrinsics(cal_dir: Path, true_names, scene: Scene, opts: ValidationOptions):
+    """Each camera's intrinsics from its own views of the moving board (list of Camera).
+
+    Cameras that are not synchronised see the moving board at different instants, so its
+    views are shared by no two cameras: each camera is calibrated alone (OpenCV, outliers
+    dropped, then a bundle adjustment over its own views), and its pose is left at the origin.
+    """
+    from calib.calibrate import CalibrationOptions, calibrate_board
+    from recon.frames import open_capture
+    from recon.observations import board_observations
+
+    board = scene.board.board
+    names = list(true_names)
+    capture = open_capture(cal_dir / "board", names)
+    obs, sizes = board_observations(capture, board, 1, opts.progress)
+    options = CalibrationOptions(fix_k3=opts.fix_k3)
+    return [
+        calibrate_board(board, obs[c : c + 1], [sizes[c]], [name], options=options).rig.cameras[0]
+        for c, name in enumerate(names)
+    ]
+
+
+def world_from_static_board(cal_dir: Path, rig: Rig, scene: Scene) -> Rig:
+    """``rig`` moved into the world of the static board (``cal_dir/static``, its first
+    frame): the board's corners triangulated by the rig, the board fitted to them, its first
+    corner the origin and its normal, towards the cameras, z up (as ``--origin board``)."""
+    from calib.transform import fit_similarity
+    from calib.triangulate import triangulate_pixels
+    from calib.world import reframe
+    from recon.frames import open_capture
+    from recon.observations import board_observations
+
+    board = scene.board.board
+    capture = open_capture(cal_dir / "static", list(rig.names))
+    obs, _ = board_observations(capture, board, max(1, capture.n_frames), False)
+    X = triangulate_pixels(rig.cameras, obs[:, 0], refine=True)
+    ok = np.isfinite(X).all(axis=1)
+    if ok.sum() < 4:
+        raise JcorError(
+            f"validate: the static board ({cal_dir / 'static'}) is seen by two cameras at "
+            f"only {int(ok.sum())} corners; at least 4 are needed for the world frame"
+        )
+    _, world_from_board = fit_similarity(board.object_points[ok], X[ok], with_scale=False)
+    return reframe(rig, world_from_board, WorldFrame.BOARD, UpAxis.Z)
+
+
+@dataclass(frozen=True)
+class _Calibrations:
+    corrected: object  # CalibrationResult, its rig with the offsets, in the static board's world
+    sync: object  # SyncResult of the wand step
+    uncorrected: object  # CalibrationResult of the wand taken as in sync, in the same world
+
+
+def calibrate_unsynchronised(
+    cal_dir: Path, true_names, scene: Scene, opts: ValidationOptions
+) -> _Calibrations:
+    """The calibration of cameras that are not synchronised, as their user runs it.
+
+    Intrinsics from each camera's board views (:func:`board_intrinsics`); the rig from the
+    wand with the offsets measured as a step (:func:`calib.sync.calibrate_synchronised`, the
+    step of ``jcor calibrate --sync``); the world from the static board
+    (:func:`world_from_static_board`). With ``opts.unsynced_refine_all`` the offsets are
+    measured first with the board intrinsics held, then again, from those, with every
+    intrinsic refined in the wand bundle adjustment. The same wand calibrated as if the
+    cameras were in sync (the board intrinsics held, as ``jcor calibrate --wand`` without
+    ``--sync`` does) is returned beside it, in the same world.
+    """
+    from dataclasses import replace
+
+    from calib.bundle import BundleOptions
+    from calib.calibrate import CalibrationOptions, calibrate_wand, wand_options
+    from calib.sync import calibrate_synchronised
+    from calib.wand import read_wand
+    from recon.frames import open_capture
+    from recon.observations import wand_observations
+    from recon.timing import capture_times
+
+    cams = board_intrinsics(cal_dir, true_names, scene, opts)
+    wand = read_wand(cal_dir / "wand.toml")
+    capture = open_capture(cal_dir / "wand", list(true_names))
+    wobs, _ = wand_observations(capture, wand, cams, 1, opts.progress)
+    # first the board intrinsics held (as jcor calibrate --sync holds them)
+    held = wand_options(refine_intrinsics=opts.refine_intrinsics)
+    rate = scene.motion.rate_hz
+    base = capture_times(capture, rate)
+    result, sync = calibrate_synchronised(
+        lambda o: calibrate_wand(wand, o, cams, options=held), wobs, base, rate
+    )
+    options = held
+    if opts.unsynced_refine_all:  # every intrinsic, the principal point too (see the option)
+        options = CalibrationOptions(bundle=BundleOptions(), refine_intrinsics=True)
+        # from the offsets just measured: the pose-free first measurement is not repeated
+        result, sync = calibrate_synchronised(
+            lambda o: calibrate_wand(wand, o, cams, options=options),
+            wobs,
+            base,
+            rate,
+            offsets_s=sync.offset_s,
+        )
+
+    # uncorrected: the wand as jcor calibrate --wand calibrates it without --sync (refining
+    # every intrinsic there too would bend them further, to absorb the offsets)
+    plain = calibrate_wand(wand, wobs, cams, options=held)
+    moved = world_from_static_board(cal_dir, result.rig, scene)
+    corrected = replace(result, rig=moved)
+    uncorrected = replace(plain, rig=world_from_static_board(cal_dir, plain.rig, scene))
+    return _Calibrations(corrected, sync, uncorrected)
+
+
 def _trial_scene(scene: Scene, k: int) -> Scene:
     captures = CaptureSpec(trial=True, board_frames=0, wand_frames=0, static_frames=0)
     return dataclasses.replace(scene, seed=scene.seed + TRIAL_SEED_STRIDE * k, captures=captures)
@@ -188,6 +376,68 @@ def _trial_scene(scene: Scene, k: int) -> Scene:
 
 def _errors(est, true) -> list[float | None]:
     return [None if e is None else float(e - t) for e, t in zip(est, true, strict=True)]
+
+
+def measures_offsets(scene: Scene, opts: ValidationOptions) -> bool:
+    """Whether the validation of ``scene`` runs the chain of unsynchronised cameras."""
+    if opts.sync is TimeSync.OFF:
+        return False
+    return opts.sync is TimeSync.MEASURE or any(scene.rig.time_offset_frames)
+
+
+def _trial_outcome(name, rec, true_traj, truth, marker_alignment, side):
+    """(TrialOutcome, model -> TrialResult) of one reconstruction against its truth."""
+    from estimate.optimize import SolverOptions
+    from estimate.trial import EstimateOptions, estimate_trial
+
+    names = [m for m in true_traj.markers if m in rec.trajectory.markers]
+    est_pos = rec.trajectory.select(names).positions
+    filled = rec.trajectory.select(names).filled
+    measured = ~np.isnan(rec.measured.select(names).positions[..., 0])
+    merr = marker_errors(
+        names,
+        est_pos,
+        true_traj.select(names).positions,
+        marker_alignment,
+        measured if filled is not None else None,
+    )
+    mapped = marker_alignment.true_from_est.apply(est_pos)
+    all_err = np.linalg.norm(mapped - true_traj.select(names).positions, axis=2)
+    all_err = all_err[np.isfinite(all_err)]
+
+    true_centres = np.asarray(truth["centres_wrist_mm"]["2"])
+    outcomes, results = {}, {}
+    for model in MODELS:
+        eopts = EstimateOptions(hand=side, solver=SolverOptions(model=model))
+        try:
+            r = estimate_trial(rec.trajectory, eopts, name=name)
+        except JcorError as exc:
+            raise JcorError(f"validate: estimate of {name} ({model}) failed: {exc}") from exc
+        ref = estimate_trial(true_traj, eopts, name=f"{name} (true markers)")
+        results[model] = r
+        outcomes[model] = ModelOutcome(
+            model=model,
+            d_mm=list(r.d_mm),
+            L_mm=r.L_mm.tolist(),
+            d_error_mm=_errors(r.d_mm, truth["d_mm"]),
+            L_error_mm=(r.L_mm - np.asarray(truth["L_mm"])).tolist(),
+            centre_rms_mm=centre_errors(r.centres_wrist, true_centres).tolist(),
+            d_error_from_true_markers_mm=_errors(ref.d_mm, truth["d_mm"]),
+            L_error_from_true_markers_mm=(ref.L_mm - np.asarray(truth["L_mm"])).tolist(),
+            converged=bool(r.converged),
+        )
+    outcome = TrialOutcome(
+        name=name,
+        n_frames=rec.trajectory.n_frames,
+        markers=merr,
+        marker_rms_mm=float(np.sqrt(np.mean(all_err**2))),
+        marker_max_mm=float(all_err.max()),
+        missing_samples=sum(m.missing for m in rec.summary.markers),
+        models=outcomes,
+        true_d_mm=list(truth["d_mm"]),
+        true_L_mm=list(truth["L_mm"]),
+    )
+    return outcome, results
 
 
 def run_validation(
@@ -206,8 +456,6 @@ def run_validation(
         in ``out_dir`` (each file complete: every write is atomic).
     """
     from calib.rigfile import read_rig, write_rig
-    from estimate.optimize import SolverOptions
-    from estimate.trial import EstimateOptions, estimate_trial
     from recon.detect import DetectOptions
     from recon.formats import read_trajectory, write_trajectory
     from recon.markerset import builtin_markerset
@@ -218,10 +466,22 @@ def run_validation(
     opts = options or ValidationOptions()
     out = Path(out_dir)
     timings: dict[str, float] = {}
+    unsynced = measures_offsets(scene, opts)
     if scene.captures.board_frames < 3:
         raise JcorError("validate: the scene needs [captures] board_frames ≥ 3 for intrinsics")
     if opts.calibration is CalibrationTarget.WAND and scene.captures.wand_frames < 10:
         raise JcorError("validate: a wand calibration needs [captures] wand_frames ≥ 10")
+    if unsynced and opts.calibration is not CalibrationTarget.WAND:
+        raise JcorError(
+            "validate: cameras that are not synchronised are calibrated from the wand (the "
+            "moving board's views are at different instants in each camera); use "
+            "--calibration wand, or --sync off to treat them as in sync"
+        )
+    if unsynced and scene.captures.static_frames < 1:
+        raise JcorError(
+            "validate: cameras that are not synchronised take the world frame from the static "
+            "board; the scene needs [captures] static_frames ≥ 1"
+        )
 
     t0 = time.perf_counter()
     cal_scene = dataclasses.replace(
@@ -232,11 +492,18 @@ def run_validation(
     timings["render calibration"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    cals = None
     try:
-        calib = calibrate_from_images(out / "calibration", true_rig.names, scene, opts)
+        if unsynced:
+            cals = calibrate_unsynchronised(out / "calibration", true_rig.names, scene, opts)
+            calib = cals.corrected
+        else:
+            calib = calibrate_from_images(out / "calibration", true_rig.names, scene, opts)
     except JcorError as exc:
         raise JcorError(f"validate: calibration stage failed: {exc}") from exc
     rig_path = write_rig(out / "calibration" / "calibrated_rig.toml", calib.rig)
+    if cals is not None:
+        write_rig(out / "calibration" / "uncorrected_rig.toml", cals.uncorrected.rig)
     timings["calibrate"] = time.perf_counter() - t0
     alignment = align_rigs(calib.rig, true_rig)
     cameras = calibration_errors(calib.rig, true_rig, alignment)
@@ -253,10 +520,22 @@ def run_validation(
         max(c.rotation_deg for c in cameras),
         max(c.position_mm for c in cameras),
     )
+    variants: list[tuple[str, Rig, bool]] = []  # (label, rig, synchronise) left uncorrected
+    un_alignment = None
+    if cals is not None:
+        variants = [
+            ("no sync step, frames paired by number", cals.uncorrected.rig, False),
+            ("offsets measured, not applied to the trials", calib.rig, False),
+        ]
+        un_alignment = RigAlignment(
+            RigidTransform.identity(), align_rigs(cals.uncorrected.rig, true_rig).scale
+        )
 
     side = scene.hand.side
     markerset = builtin_markerset("right_hand_7" if side == "right" else "left_hand_7")
     trials: list[TrialOutcome] = []
+    uncorrected: list[list[TrialOutcome]] = [[] for _ in variants]
+    failures: list[list[str]] = [[] for _ in variants]
     results: dict[str, list] = {m: [] for m in MODELS}
     truths = []
     timings.update({"render trials": 0.0, "reconstruct": 0.0, "estimate": 0.0})
@@ -269,8 +548,8 @@ def run_validation(
         true_traj = read_trajectory(cap.markers_c3d)
 
         t0 = time.perf_counter()
+        detect = DetectOptions(fit=opts.centroid_fit)
         try:
-            detect = DetectOptions(fit=opts.centroid_fit)
             rec = reconstruct(
                 cap.trial, calib.rig, markerset, ReconOptions(detect=detect, progress=opts.progress)
             )
@@ -279,72 +558,74 @@ def run_validation(
         write_trajectory(out / "trials" / f"{name}.c3d", rec.trajectory)
         timings["reconstruct"] += time.perf_counter() - t0
 
-        names = [m for m in true_traj.markers if m in rec.trajectory.markers]
-        est_pos = rec.trajectory.select(names).positions
-        filled = rec.trajectory.select(names).filled
-        measured = ~np.isnan(rec.measured.select(names).positions[..., 0])
-        merr = marker_errors(
-            names,
-            est_pos,
-            true_traj.select(names).positions,
-            marker_alignment,
-            measured if filled is not None else None,
-        )
-        mapped = marker_alignment.true_from_est.apply(est_pos)
-        all_err = np.linalg.norm(mapped - true_traj.select(names).positions, axis=2)
-        all_err = all_err[np.isfinite(all_err)]
-
         t0 = time.perf_counter()
-        true_centres = np.asarray(truth["centres_wrist_mm"]["2"])
-        outcomes = {}
+        outcome, per_model = _trial_outcome(name, rec, true_traj, truth, marker_alignment, side)
         for model in MODELS:
-            eopts = EstimateOptions(hand=side, solver=SolverOptions(model=model))
-            try:
-                r = estimate_trial(rec.trajectory, eopts, name=name)
-            except JcorError as exc:
-                raise JcorError(f"validate: estimate of {name} ({model}) failed: {exc}") from exc
-            ref = estimate_trial(true_traj, eopts, name=f"{name} (true markers)")
-            results[model].append(r)
-            outcomes[model] = ModelOutcome(
-                model=model,
-                d_mm=list(r.d_mm),
-                L_mm=r.L_mm.tolist(),
-                d_error_mm=_errors(r.d_mm, truth["d_mm"]),
-                L_error_mm=(r.L_mm - np.asarray(truth["L_mm"])).tolist(),
-                centre_rms_mm=centre_errors(r.centres_wrist, true_centres).tolist(),
-                d_error_from_true_markers_mm=_errors(ref.d_mm, truth["d_mm"]),
-                L_error_from_true_markers_mm=(ref.L_mm - np.asarray(truth["L_mm"])).tolist(),
-                converged=bool(r.converged),
-            )
-        truths.append(true_centres)
+            results[model].append(per_model[model])
+        truths.append(np.asarray(truth["centres_wrist_mm"]["2"]))
+        trials.append(outcome)
         timings["estimate"] += time.perf_counter() - t0
-        trials.append(
-            TrialOutcome(
-                name=name,
-                n_frames=rec.trajectory.n_frames,
-                markers=merr,
-                marker_rms_mm=float(np.sqrt(np.mean(all_err**2))),
-                marker_max_mm=float(all_err.max()),
-                missing_samples=sum(m.missing for m in rec.summary.markers),
-                models=outcomes,
-                true_d_mm=list(truth["d_mm"]),
-                true_L_mm=list(truth["L_mm"]),
-            )
-        )
         log.info(
             "%s: 3D marker RMS %.3f mm; consistent |d| error %s",
             name,
-            trials[-1].marker_rms_mm,
-            outcomes[LinkModel.CONSISTENT].d_error_mm,
+            outcome.marker_rms_mm,
+            outcome.models[LinkModel.CONSISTENT].d_error_mm,
         )
+        for v, (label, rig, synchronise) in enumerate(variants):
+            t0 = time.perf_counter()
+            ropts = ReconOptions(
+                detect=detect,
+                progress=opts.progress,
+                synchronise=synchronise,
+                allow_missing_markers=True,
+            )
+            ali = un_alignment if rig is not calib.rig else marker_alignment
+            try:  # uncorrected, a chain may lose a marker or the estimate: reported, not fatal
+                rec_u = reconstruct(cap.trial, rig, markerset, ropts)
+                timings["reconstruct"] += time.perf_counter() - t0
+                t0 = time.perf_counter()
+                uncorrected[v].append(_trial_outcome(name, rec_u, true_traj, truth, ali, side)[0])
+                timings["estimate"] += time.perf_counter() - t0
+            except JcorError as exc:
+                failures[v].append(f"{name}: {exc}")
+                log.warning("%s (%s) failed: %s", name, label, exc)
+                continue
+            rms = uncorrected[v][-1].marker_rms_mm
+            log.info("%s (%s): 3D marker RMS %.3f mm", name, label, rms)
     wand_err = None
     if calib.report.wand_length_error_mean_mm is not None:
         wand_err = (calib.report.wand_length_error_mean_mm, calib.report.wand_length_error_sd_mm)
+    timing = None
+    if cals is not None:
+        rate = cals.sync.rate_hz
+        timing = TimingOutcome(
+            names=tuple(true_rig.names),
+            rate_hz=rate,
+            true_offset_frames=[true_rig.time_offset_s(n) * rate for n in true_rig.names],
+            offset_frames=[float(x) for x in cals.sync.offset_frames],
+            sd_frames=[float(x) for x in cals.sync.sd_frames],
+            uncorrected_cameras=calibration_errors(
+                cals.uncorrected.rig, true_rig, align_rigs(cals.uncorrected.rig, true_rig)
+            ),
+            uncorrected_rms_px=float(cals.uncorrected.report.rms_px),
+            uncorrected=[
+                UncorrectedRun(label, runs, failed)
+                for (label, _, _), runs, failed in zip(variants, uncorrected, failures, strict=True)
+            ],
+            sync=cals.sync,
+        )
+        log.info(
+            "time offsets: %s frames (truth %s)",
+            np.round(timing.offset_frames, 3),
+            np.round(timing.true_offset_frames, 3),
+        )
     log.info("calibrated rig: %s", rig_path)
     return Validation(
         scene_source=scene_source,
         options=opts,
-        calibration_method=opts.calibration,
+        calibration_method=opts.calibration
+        if cals is None
+        else f"{opts.calibration}, synchronised",
         calibration_rms_px=float(calib.report.rms_px),
         wand_length_error_mm=wand_err,
         alignment=alignment,
@@ -355,4 +636,5 @@ def run_validation(
         out_dir=out,
         results=results,
         true_centres=truths,
+        timing=timing,
     )

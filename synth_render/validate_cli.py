@@ -51,12 +51,51 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "validate or demo output there is replaced, any other non-empty folder refused",
     )
     add_common(parser)
+    add_sync(parser)
+
+
+def add_sync(parser: argparse.ArgumentParser) -> None:
+    """``--sync``: whether the validation measures the cameras' time offsets."""
+    from jcor.options import add_option
+    from synth_render.validate import ValidationOptions
+
+    add_option(
+        parser,
+        "--sync",
+        ValidationOptions,
+        "sync",
+        help="auto: for a scene whose cameras are not synchronised ([rig] time_offset_frames), "
+        "measure the offsets in the wand calibration (as jcor calibrate --sync), take the world "
+        "from the static board, reconstruct with the offsets, and report the uncorrected chain "
+        "beside it; measure: that chain for any scene; off: treat the cameras as in sync",
+    )
 
 
 def print_summary(validation) -> None:
     from estimate.link_models import LinkModel
-    from synth_render.validation_report import comparison_table, diagnosis, stage_summary
+    from synth_render.validation_report import (
+        comparison_table,
+        diagnosis,
+        stage_summary,
+        timing_rows,
+    )
 
+    if validation.timing is not None:
+        t = validation.timing
+        print(f"time offsets (frames at {t.rate_hz:g} Hz, relative to {t.names[0]})")
+        print(f"{'camera':<12} {'true':>8} {'measured':>18} {'error':>8}")
+        for n, tr, o, s in zip(
+            t.names, t.true_offset_frames, t.offset_frames, t.sd_frames, strict=True
+        ):
+            print(f"{n:<12} {tr:>+8.3f} {o:>+9.3f} ± {s:<6.3f} {o - tr:>+8.3f}")
+        print()
+        print(f"{'chain':<46} {'rot °':>7} {'pos mm':>7} {'3D mm':>7} {'|d| mm':>7} {'ctr mm':>7}")
+        for r in timing_rows(validation):
+            print(
+                f"{r['label']:<46} {r['rotation_deg']:>7.3f} {r['position_mm']:>7.3f} "
+                f"{r['marker_rms_mm']:>7.3f} {r['d_mm']:>7.3f} {r['centre_rms_mm']:>7.3f}"
+            )
+        print()
     print(comparison_table(validation, LinkModel.CONSISTENT))
     print()
     print(comparison_table(validation, LinkModel.PAPER))
@@ -94,6 +133,7 @@ def run_and_report(scene, source: str, out: Path, args, outputs, work: Path) -> 
         n_trials=args.n_trials,
         calibration=args.calibration,
         centroid_fit=args.centroid_fit,
+        sync=getattr(args, "sync", ValidationOptions().sync),  # jcor demo has no --sync
         progress=not args.no_progress,
     )
     with outputs:  # built in ``work``, swapped in for ``out`` only when complete

@@ -28,6 +28,49 @@ def _max_abs(values) -> float:
     return max(vals) if vals else float("nan")
 
 
+def joint_errors(trials, model: LinkModel = LinkModel.CONSISTENT) -> dict[str, float]:
+    """Over ``trials``: the max |d| and |L| errors and the worst joint's centre RMS (the
+    mean over trials of the RMS over frames), mm."""
+    centres = np.nanmean([tr.models[model].centre_rms_mm for tr in trials], axis=0)
+    return {
+        "d_mm": _max_abs(e for tr in trials for e in tr.models[model].d_error_mm),
+        "L_mm": _max_abs(e for tr in trials for e in tr.models[model].L_error_mm),
+        "centre_rms_mm": float(np.nanmax(centres)),
+    }
+
+
+def timing_rows(v: Validation) -> list[dict]:
+    """Cameras not synchronised: the corrected chain and each uncorrected one side by side.
+
+    One dict per row: ``label``, ``position_mm`` / ``rotation_deg`` (the wand calibration's
+    worst camera against the truth rig), ``marker_rms_mm`` (the worst trial), ``d_mm``,
+    ``L_mm``, ``centre_rms_mm`` (:func:`joint_errors`). Empty for cameras in sync.
+    """
+    t = v.timing
+    if t is None:
+        return []
+
+    def row(label, cameras, trials):
+        nan = float("nan")
+        return {
+            "label": label,
+            "rotation_deg": max(c.rotation_deg for c in cameras),
+            "position_mm": max(c.position_mm for c in cameras),
+            "marker_rms_mm": max((tr.marker_rms_mm for tr in trials), default=nan),
+            **(
+                joint_errors(trials)
+                if trials
+                else dict.fromkeys(("d_mm", "L_mm", "centre_rms_mm"), nan)
+            ),
+        }
+
+    rows = [row("offsets measured and applied", v.cameras, v.trials)]
+    for k, run in enumerate(t.uncorrected):
+        cams = t.uncorrected_cameras if k == 0 else v.cameras
+        rows.append(row(run.label, cams, run.trials))
+    return rows
+
+
 def stage_summary(v: Validation) -> list[dict]:
     """One row per stage: the figure, the target, met or missed."""
     t = v.options.targets
@@ -59,6 +102,37 @@ def stage_summary(v: Validation) -> list[dict]:
                 "target": t.L_mm if target else None,
             }
         )
+    if v.timing is not None:
+        rows.insert(
+            0,
+            {
+                "stage": "time offsets: max error",
+                "value": _max_abs(v.timing.offset_error_frames),
+                "unit": "frames",
+                "target": t.offset_frames,
+            },
+        )
+        for r in timing_rows(v)[1:]:
+            rows += [
+                {
+                    "stage": f"uncorrected ({r['label']}): calibration position",
+                    "value": r["position_mm"],
+                    "unit": "mm",
+                    "target": None,
+                },
+                {
+                    "stage": f"uncorrected ({r['label']}): 3D markers RMS",
+                    "value": r["marker_rms_mm"],
+                    "unit": "mm",
+                    "target": None,
+                },
+                {
+                    "stage": f"uncorrected ({r['label']}): max |d| error",
+                    "value": r["d_mm"],
+                    "unit": "mm",
+                    "target": None,
+                },
+            ]
     for row in rows:
         row["met"] = None if row["target"] is None else bool(row["value"] <= row["target"])
     return rows
@@ -70,6 +144,11 @@ def diagnosis(v: Validation) -> str:
     missed = [r["stage"] for r in rows if r["met"] is False]
     if not missed:
         return "Every target is met."
+    if any(s.startswith("time offsets") for s in missed):
+        return (
+            f"Missed: {', '.join(missed)}. The time offsets are the first stage to miss: "
+            "the wand calibration, the trials and the joint centres inherit their error."
+        )
     est_only = _max_abs(
         e for tr in v.trials for e in tr.models[LinkModel.CONSISTENT].d_error_from_true_markers_mm
     )
@@ -173,6 +252,113 @@ def pipeline_figure(v: Validation, path: Path) -> Path:
     return path
 
 
+def _timing_dict(v: Validation) -> dict | None:
+    t = v.timing
+    if t is None:
+        return None
+    return {
+        "rate_hz": t.rate_hz,
+        "cameras": [
+            {
+                "name": n,
+                "true_offset_frames": tr,
+                "offset_frames": o,
+                "sd_frames": s,
+                "error_frames": o - tr,
+            }
+            for n, tr, o, s in zip(
+                t.names, t.true_offset_frames, t.offset_frames, t.sd_frames, strict=True
+            )
+        ],
+        "uncorrected_calibration": {
+            "rms_px": t.uncorrected_rms_px,
+            "cameras": [asdict(c) for c in t.uncorrected_cameras],
+        },
+        "uncorrected_trials": [
+            {
+                "label": run.label,
+                "failures": run.failures,
+                "trials": [
+                    {
+                        "name": tr.name,
+                        "marker_rms_mm": tr.marker_rms_mm,
+                        "marker_max_mm": tr.marker_max_mm,
+                        "missing_samples": tr.missing_samples,
+                        "models": {k: asdict(m) for k, m in tr.models.items()},
+                    }
+                    for tr in run.trials
+                ],
+            }
+            for run in t.uncorrected
+        ],
+        "comparison": timing_rows(v),
+    }
+
+
+def timing_section(v: Validation) -> str:
+    """report.md's section on the time offsets (empty for cameras in sync)."""
+    t = v.timing
+    if t is None:
+        return ""
+    offsets = _table(
+        ["camera", "true (frames)", "measured (frames)", "error (frames)"],
+        [
+            [n, f"{tr:+.3f}", f"{o:+.3f} ± {s:.3f}", f"{o - tr:+.3f}"]
+            for n, tr, o, s in zip(
+                t.names, t.true_offset_frames, t.offset_frames, t.sd_frames, strict=True
+            )
+        ],
+    )
+    side = _table(
+        [
+            "chain",
+            "calibration rotation (°)",
+            "calibration position (mm)",
+            "3D markers RMS (mm)",
+            "max |d| error (mm)",
+            "max |L| error (mm)",
+            "centre RMS (mm)",
+        ],
+        [
+            [
+                r["label"],
+                _f(r["rotation_deg"]),
+                _f(r["position_mm"]),
+                _f(r["marker_rms_mm"]),
+                _f(r["d_mm"]),
+                _f(r["L_mm"]),
+                _f(r["centre_rms_mm"]),
+            ]
+            for r in timing_rows(v)
+        ],
+    )
+    failed = "".join(
+        f"\n\n{run.label}: {len(run.failures)} of {v.options.n_trials} trials could not be "
+        f"reconstructed or estimated (left out above): {'; '.join(run.failures)}"
+        for run in t.uncorrected
+        if run.failures
+    )
+    return f"""## Time offsets
+
+The cameras are not synchronised. Intrinsics come from each camera's own board views, the
+rig from the wand with the time offsets measured as a step (as `jcor calibrate --sync`
+does), the world frame from the static board; the trials are reconstructed with the offsets
+applied. Offsets in frames at {t.rate_hz:g} Hz, relative to {t.names[0]}:
+
+{offsets}
+
+The same captures with the offsets left out, beside the corrected chain (worst camera, worst
+trial; `consistent` model; centre RMS: the worst joint). "No sync step": the wand calibrated
+as if the cameras were in sync (reprojection RMS {t.uncorrected_rms_px:.3f} px, against
+{v.calibration_rms_px:.3f} px corrected), the trials' frames paired by number.
+
+{side}{failed}
+
+![residual against each camera's offset](figures/sync_curves.png)
+
+"""
+
+
 def to_dict(v: Validation) -> dict:
     """validation.json, as plain JSON data (non-finite numbers as None)."""
     return json_ready(
@@ -202,6 +388,7 @@ def to_dict(v: Validation) -> dict:
                 }
                 for tr in v.trials
             ],
+            "timing": _timing_dict(v),
             "stages": stage_summary(v),
             "diagnosis": diagnosis(v),
             "timings_s": v.timings_s,
@@ -216,6 +403,11 @@ def write_report(v: Validation) -> list[Path]:
     out = v.out_dir
     figs = out / "figures"
     written = [pipeline_figure(v, figs / "pipeline_errors.png")]
+    if v.timing is not None and v.timing.sync is not None:
+        from calib.sync import plot_sync_curves
+
+        written.append(plot_sync_curves(v.timing.sync, figs / "sync_curves.png"))
+    n_overview = len(written)
     for k, true_c in enumerate(v.true_centres):
         for model in MODELS:
             r = v.results[model][k]
@@ -296,7 +488,7 @@ Targets: the validation targets for the 1280×1024 default scene
 
 ![errors along the pipeline](figures/pipeline_errors.png)
 
-## 1. Calibration
+{timing_section(v)}## 1. Calibration
 
 Reprojection RMS {v.calibration_rms_px:.3f} px.{wand} Scale error after aligning the gauge
 {100 * (v.alignment.scale - 1):+.3f} %. Per camera, after a rigid alignment of the calibrated
@@ -328,7 +520,7 @@ Joint-centre position error over time (RMS over frames, mean over trials, in the
 {centres}
 
 Fig. 3 of the paper for each trial, with the true (dashed) and the estimated centres:
-{chr(10).join(f"![{p.stem}](figures/{p.name})" for p in written[1:])}
+{chr(10).join(f"![{p.stem}](figures/{p.name})" for p in written[n_overview:])}
 
 ## Timings
 

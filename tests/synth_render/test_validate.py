@@ -82,3 +82,28 @@ def test_reduced_default_scene(gl_context, tmp_path):
     assert _stage(rows, "joint centres (consistent): max |d| error") <= 0.2
     assert _stage(rows, "joint centres (consistent): max |L| error") <= 0.1
     assert np.isfinite(_stage(rows, "joint centres (paper): max |d| error"))
+
+
+def test_sync_choice_follows_the_scene_unless_told():
+    from synth_render.scene import scene_path
+    from synth_render.validate import TimeSync, measures_offsets
+
+    unsynced = load_scene(scene_path("unsynced"))
+    assert unsynced.rig.time_offset_frames == (0.0, 0.4, -1.3, 2.7)
+    assert measures_offsets(unsynced, ValidationOptions())
+    assert not measures_offsets(unsynced.in_sync(), ValidationOptions())
+    assert measures_offsets(unsynced.in_sync(), ValidationOptions(sync="measure"))
+    assert not measures_offsets(unsynced, ValidationOptions(sync=TimeSync.OFF))
+    with pytest.raises(ValueError, match="'sometimes' is not a valid TimeSync"):
+        ValidationOptions(sync="sometimes")
+
+
+def test_validate_refuses_a_board_calibration_of_unsynchronised_cameras(tmp_path, capsys):
+    from synth_render.scene import scene_path
+
+    scene = str(scene_path("unsynced"))
+    args = ["validate", scene, "-o", str(tmp_path / "out"), "--trials", "1", "--no-progress"]
+    assert main([*args, "--calibration", "board"]) == 1
+    err = capsys.readouterr().err
+    assert "not synchronised" in err and "--sync off" in err
+    assert not (tmp_path / "out").exists()  # refused before anything was rendered
