@@ -57,7 +57,7 @@ import numpy as np
 from calib.camera import Camera, DistortionModel
 from calib.rig import Rig, RigMetadata, UpAxis, WorldFrame
 from calib.transform import RigidTransform
-from jcor.errors import InputFileError, MissingInputError
+from jcor.errors import InputFileError, JcorError, MissingInputError
 from jcor.fileio import atomic_path, parse_toml, read_toml, write_text_atomic
 from jcor.names import check_path_name
 
@@ -489,6 +489,12 @@ def _write_filestorage(path: Path, rig: Rig) -> None:
                     fs.startWriteStruct(key, cv2.FileNode_MAP)
                     for name, v in values.items():
                         if not _BARE_KEY.match(name):
+                            if key.startswith("time_offset"):  # reconstruction needs them
+                                raise JcorError(
+                                    f"{path}: the time offset of camera {name!r} cannot be "
+                                    "written to OpenCV FileStorage (camera names there are "
+                                    "letters, digits, _ and -); write the rig as .toml"
+                                )
                             log.warning("%s: %s for camera %r not written", path, key, name)
                             continue
                         fs.write(name, v)

@@ -44,7 +44,10 @@ from jcor.options import POSITIVE, at_least, check_ranges
 
 log = logging.getLogger(__name__)
 
+IN_SYNC_FRAMES = 0.01  # an offset this small, and within 2 sd of 0, is written as 0
+
 __all__ = [
+    "IN_SYNC_FRAMES",
     "PairOffset",
     "SyncCurve",
     "SyncOptions",
@@ -151,12 +154,22 @@ class SyncResult:
     def sd_s(self) -> np.ndarray:
         return self.sd_frames / self.rate_hz
 
+    @property
+    def in_sync(self) -> np.ndarray:
+        """(C,) bool: cameras whose offset cannot be told from 0 (within 2 sd, and below
+        :data:`IN_SYNC_FRAMES`)."""
+        o = np.abs(self.offset_frames)
+        return (o <= IN_SYNC_FRAMES) & (o <= 2 * np.nan_to_num(self.sd_frames, nan=np.inf))
+
     def applied_to(self, rig: Rig) -> Rig:
-        """``rig`` with these offsets (s) and the rate in its metadata."""
+        """``rig`` with these offsets (s) and the rate in its metadata. An offset that cannot be
+        told from 0 (:attr:`in_sync`) is written as 0, so a synchronised rig stays one and its
+        frames pass through reconstruction untouched."""
+        offsets = np.where(self.in_sync, 0.0, self.offset_s)
         meta = replace(
             rig.metadata,
             frame_rate_hz=self.rate_hz,
-            time_offset_s={n: float(v) for n, v in zip(self.names, self.offset_s, strict=True)},
+            time_offset_s={n: float(v) for n, v in zip(self.names, offsets, strict=True)},
             time_offset_sd_s={n: float(v) for n, v in zip(self.names, self.sd_s, strict=True)},
         )
         return replace(rig, metadata=meta)
@@ -171,6 +184,12 @@ class SyncResult:
         ):
             ms, sms = 1000 * o / self.rate_hz, 1000 * s / self.rate_hz
             lines.append(f"{n:<12} {o:>+9.3f} ± {s:<6.3f} {ms:>+9.3f} ± {sms:<6.3f} {r:>14.3f}")
+        same = [n for n, z in zip(self.names[1:], self.in_sync[1:], strict=True) if z]
+        if same:
+            lines.append(
+                f"{', '.join(same)}: in sync with {self.names[0]} (offset within 2 sd and "
+                f"{IN_SYNC_FRAMES:g} frame of 0; written as 0)"
+            )
         lines.append(f"(at {self.rate_hz:g} Hz; offsets relative to camera {self.names[0]})")
         return "\n".join(lines)
 
@@ -218,16 +237,26 @@ class _Pair:
         E = self._fitted(xj) if self.fit_geometry else self.E
         li = np.einsum("ab,fnb->fna", E, self.xi)  # lines in j of i's points
         lj = np.einsum("ba,fmb->fma", E, xj)  # lines in i of j's points (E^T x_j)
-        num = np.abs(np.einsum("fna,fma->fnm", self.xi, lj))  # |x_j^T E x_i|
-        di = num / np.linalg.norm(lj[..., :2], axis=-1)[:, None, :] * self.fi
-        dj = num / np.linalg.norm(li[..., :2], axis=-1)[:, :, None] * self.fj
-        d2 = 0.5 * (di**2 + dj**2)  # (Fi, Ni, Nj)
-        d2 = np.where(np.isfinite(d2), d2, np.inf)
-        if self.labelled:  # point n of i is point n of j
-            best = np.diagonal(d2, axis1=1, axis2=2)
+        ni = np.linalg.norm(li[..., :2], axis=-1)  # (Fi, Ni)
+        nj = np.linalg.norm(lj[..., :2], axis=-1)  # (Fi, Nj)
+        if self.labelled:  # point n of i is point n of j: only those distances
+            num = np.abs(np.einsum("fna,fna->fn", self.xi, lj))
+            d2 = 0.5 * ((num / nj * self.fi) ** 2 + (num / ni * self.fj) ** 2)
+            best = np.where(np.isfinite(d2), d2, np.inf)
             seen = np.isfinite(self.xi[..., 0]) & np.isfinite(uj[..., 0])
-        else:  # the nearest point of j, whichever it is
-            best = d2.min(axis=2, initial=np.inf)
+        else:  # the nearest point of j, whichever it is; frames in chunks (Ni × Nj each)
+            Fi, Ni = self.xi.shape[:2]
+            Nj = xj.shape[1]
+            best = np.full((Fi, Ni), np.inf)
+            step = max(1, _CHUNK_ELEMENTS // max(1, Ni * Nj))
+            for a in range(0, Fi, step):
+                b = min(a + step, Fi)
+                num = np.abs(np.einsum("fna,fma->fnm", self.xi[a:b], lj[a:b]))
+                di = num / nj[a:b, None, :] * self.fi
+                dj = num / ni[a:b, :, None] * self.fj
+                d2 = 0.5 * (di**2 + dj**2)
+                d2 = np.where(np.isfinite(d2), d2, np.inf)
+                best[a:b] = d2.min(axis=2, initial=np.inf)
             seen = np.isfinite(self.xi[..., 0]) & np.isfinite(uj[..., 0]).any(axis=1)[:, None]
         best = np.where(seen, np.minimum(best, self.cap2), 0.0)
         return best.sum(axis=1), seen.sum(axis=1)
@@ -343,13 +372,17 @@ def _pair_offset(pair: _Pair, i: int, j: int, names, rate: float, opt: SyncOptio
     for b in range(opt.blocks):
         keep = np.ones(Fi, bool)
         keep[edges[b] : edges[b + 1]] = False
-        est.append(
-            _minimise(
-                lambda d, keep=keep: pair.residual(d / rate, keep)[0],
-                best - 3 * opt.fine_step_frames,
-                best + 3 * opt.fine_step_frames,
-            )
-        )
+
+        def left_out(d, keep=keep):
+            return pair.residual(d / rate, keep)[0]
+
+        width = 3 * opt.fine_step_frames
+        while True:  # widened while the block's minimum sits at the bracket's end
+            e = _minimise(left_out, best - width, best + width)
+            if abs(e - best) < 0.9 * width or width >= opt.fine_range_frames:
+                break
+            width = min(4 * width, opt.fine_range_frames)
+        est.append(e)
     est = np.array(est)
     B = len(est)
     sd = float(np.sqrt((B - 1) / B * np.sum((est - est.mean()) ** 2)))
@@ -357,6 +390,9 @@ def _pair_offset(pair: _Pair, i: int, j: int, names, rate: float, opt: SyncOptio
 
 
 _SD_FLOOR_FRAMES = 1e-4
+_CHUNK_ELEMENTS = 2_000_000  # point pairs per step of the epipolar distances (memory bound)
+_OUTLIER_PAIR = 3.0  # a pair whose offset misses the combined solution by this many sd
+_OUTLIER_MIN_FRAMES = 0.05  # ... and by this many frames is left out
 
 
 def estimate_offsets(
@@ -465,6 +501,43 @@ def _combine(found, C: int, names, why) -> tuple[np.ndarray, np.ndarray]:
             "markers moving through the volume the cameras share (wave the wand), and check "
             "that the rig belongs to this capture"
         )
+    keep = list(found)
+    while True:
+        offsets, sd, normalised = _least_squares(keep, C)
+        worst = int(np.argmax(normalised)) if len(normalised) else -1
+        dof = len(keep) - (C - 1)
+        if worst < 0 or dof <= 0 or normalised[worst] <= _OUTLIER_PAIR or _breaks(keep, worst, C):
+            break
+        p = keep.pop(worst)
+        log.warning(
+            "cameras %s and %s: their offset (%+.3f ± %.3f frames) disagrees with the other "
+            "pairs' by %.1f sd; left out of the combination",
+            names[p.i],
+            names[p.j],
+            p.offset_frames,
+            p.sd_frames,
+            normalised[worst],
+        )
+    return offsets, sd
+
+
+def _breaks(pairs, k: int, C: int) -> bool:
+    """Whether leaving out pair ``k`` leaves a camera without a path to the first."""
+    rest = [p for m, p in enumerate(pairs) if m != k]
+    linked, grew = {0}, True
+    while grew:
+        grew = False
+        for p in rest:
+            if (p.i in linked) != (p.j in linked):
+                linked |= {p.i, p.j}
+                grew = True
+    return len(linked) < C
+
+
+def _least_squares(found, C: int):
+    """Offsets (C,), their sd (C,), and each pair's |residual| / sd (0 where the residual is
+    below ``_OUTLIER_MIN_FRAMES``), by weighted least squares with the first camera at 0;
+    the sd scaled up by the pairs' scatter when it exceeds their own uncertainties."""
     A = np.zeros((len(found), C - 1))
     b = np.zeros(len(found))
     w = np.zeros(len(found))
@@ -475,17 +548,16 @@ def _combine(found, C: int, names, why) -> tuple[np.ndarray, np.ndarray]:
             A[r, p.i - 1] -= 1.0
         b[r] = p.offset_frames
         w[r] = 1.0 / max(p.sd_frames, _SD_FLOOR_FRAMES) ** 2 if np.isfinite(p.sd_frames) else 1.0
-    N = A.T @ (w[:, None] * A)
-    cov = np.linalg.inv(N)
+    cov = np.linalg.inv(A.T @ (w[:, None] * A))
     x = cov @ (A.T @ (w * b))
-    # the pairs' scatter about the solution scales the uncertainty when it exceeds theirs
+    res = A @ x - b
     dof = len(found) - (C - 1)
     if dof > 0:
-        chi2 = float(np.sum(w * (A @ x - b) ** 2)) / dof
-        cov = cov * max(1.0, chi2)
+        cov = cov * max(1.0, float(np.sum(w * res**2)) / dof)
     offsets = np.concatenate([[0.0], x])
     sd = np.concatenate([[0.0], np.sqrt(np.diag(cov))])
-    return offsets, sd
+    # a pair is an outlier only when it also misses by a visible part of a frame
+    return offsets, sd, np.where(np.abs(res) > _OUTLIER_MIN_FRAMES, np.abs(res) * np.sqrt(w), 0.0)
 
 
 def _curves(pairs, offsets, rate, names, opt: SyncOptions):

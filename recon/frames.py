@@ -827,13 +827,14 @@ def open_capture(
                 "cameras)",
                 base,
             )
+        from_files = bool(given)
         for k, s in enumerate(streams):
             if s.name in given:
                 continue
             try:
                 ct = container_times(s.path, s.name)
             except InputFileError as exc:
-                if strict or given:
+                if strict or from_files:
                     raise
                 log.warning("%s; the capture has no frame times", exc)
                 given = {}

@@ -22,13 +22,19 @@ import numpy as np
 from calib.rig import Rig, check_rig_geometry
 from jcor.errors import JcorError
 from recon.capture_detect import detect_capture
-from recon.frames import Capture, capture_rate_hz, open_capture
+from recon.frames import Capture, open_capture
 from recon.label import LabelError, Labelling, label_tracks
 from recon.markerset import MarkerSet, default_markerset, read_markerset
 from recon.match import FramePoints, match_frames
 from recon.options import ReconOptions
 from recon.summary import ReconSummary, camera_blob_problems, summarise
-from recon.timing import camera_times, reference_instants, synchronise_blobs, time_rate_hz
+from recon.timing import (
+    camera_times,
+    frame_rate_hz,
+    reference_instants,
+    synchronise_blobs,
+    time_rate_hz,
+)
 from recon.track import TrackOptions, Tracks, link_tracks
 from recon.trajectory import Trajectory
 
@@ -247,7 +253,7 @@ def reconstruct(
             )
             bar.update(len(ks))
 
-    capture_rate = opt.rate_hz or capture_rate_hz(cap)
+    capture_rate = opt.rate_hz or frame_rate_hz(cap)
     rate = capture_rate or rig.metadata.frame_rate_hz or 120.0
     time_rate = time_rate_hz(rig, capture_rate, rate)
     times = camera_times(cap, rig, time_rate) if opt.synchronise else None

@@ -103,10 +103,10 @@ def run(args: argparse.Namespace) -> int:
     from jcor.outputs import OutputSet
     from recon.capture_detect import detect_capture
     from recon.detect import DetectOptions
-    from recon.frames import capture_rate_hz, open_capture
+    from recon.frames import open_capture
     from recon.observations import camera_names
     from recon.options import ReconOptions
-    from recon.timing import blob_tracks, capture_times
+    from recon.timing import blob_tracks, capture_times, frame_rate_hz
 
     rig_path = Path(args.rig)
     out = Path(args.output) if args.output is not None else rig_path
@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
             "the offsets of every camera are measured together (film them all)"
         )
     cap = open_capture(args.capture, rig.names, timestamps=args.timestamps)
-    rate = args.rate_hz or rig.metadata.frame_rate_hz or capture_rate_hz(cap) or 120.0
+    rate = args.rate_hz or rig.metadata.frame_rate_hz or frame_rate_hz(cap) or 120.0
     opt = ReconOptions(
         detect=DetectOptions(threshold=args.threshold),
         workers=args.workers,

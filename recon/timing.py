@@ -29,12 +29,34 @@ __all__ = [
     "blob_tracks",
     "camera_times",
     "capture_times",
+    "frame_rate_hz",
     "reference_instants",
     "synchronise_blobs",
     "time_rate_hz",
 ]
 
 Blobs = tuple[np.ndarray, np.ndarray, np.ndarray]  # centroids (n, 2), radius (n,), merged (n,)
+
+
+def frame_rate_hz(capture: Capture) -> float | None:
+    """The capture's frame rate as it says: its first video's container rate, else one over
+    the median interval of its frame times, else None."""
+    from recon.frames import capture_rate_hz
+
+    rate = capture_rate_hz(capture)
+    if rate is not None or capture.times is None:
+        return rate
+    steps = []
+    for row, numbers in zip(
+        capture.times, [capture.frame_numbers] * len(capture.streams), strict=True
+    ):
+        ok = np.isfinite(row)
+        if ok.sum() >= 2:
+            steps.append(np.diff(row[ok]) / np.diff(numbers[ok]))
+    if not steps:
+        return None
+    step = float(np.median(np.concatenate(steps)))
+    return 1.0 / step if step > 0 else None
 
 
 def time_rate_hz(rig: Rig, capture_rate_hz: float | None, default_hz: float) -> float:
@@ -54,14 +76,39 @@ def time_rate_hz(rig: Rig, capture_rate_hz: float | None, default_hz: float) -> 
     return float(capture_rate_hz or default_hz)
 
 
+_UNIFORM_FRAMES = 0.05  # own-clock times this close to frame number / rate say nothing more
+
+
 def capture_times(capture: Capture, rate_hz: float) -> np.ndarray:
-    """(C, T) when each camera exposed each frame by the capture's own account, s: its
-    timestamps when it has them, else frame number / ``rate_hz``."""
+    """(C, T) when each camera exposed each frame by the capture's own account, s.
+
+    Times on one clock shared by the cameras (:attr:`recon.frames.Capture.clock` ``common``,
+    e.g. caliscope's timestamps) are taken as they are. Times on each camera's own clock (video
+    containers, per-camera files marked ``# clock: own``) only say how the camera's frames are
+    spaced: they are moved to start at the camera's first frame number / ``rate_hz``, and a
+    camera whose frames are evenly spaced (within 0.05 frame) takes frame number /
+    ``rate_hz`` itself, so that container rounding never makes a synchronised rig look
+    unsynchronised. Without times: frame number / ``rate_hz``.
+    """
     C, T = len(capture.streams), capture.n_frames
-    base = getattr(capture, "times", None)
-    if base is None:
-        base = np.broadcast_to(frame_times(capture.frame_numbers, rate_hz), (C, T))
-    return np.asarray(base, dtype=np.float64)
+    numbered = np.broadcast_to(frame_times(capture.frame_numbers, rate_hz), (C, T))
+    times = capture.times
+    if times is None:
+        return np.array(numbered)
+    times = np.array(times, dtype=np.float64)
+    if capture.clock == "common":
+        return times
+    out = np.array(numbered)
+    for c in range(C):
+        ok = np.flatnonzero(np.isfinite(times[c]))
+        if ok.size == 0:
+            continue
+        k0 = ok[0]
+        moved = times[c] - times[c, k0] + numbered[c, k0]
+        spread = np.nanmax(np.abs(moved - numbered[c])) * rate_hz
+        if spread > _UNIFORM_FRAMES:
+            out[c] = moved
+    return out
 
 
 def camera_times(capture: Capture, rig: Rig, rate_hz: float) -> np.ndarray | None:
@@ -78,13 +125,20 @@ def camera_times(capture: Capture, rig: Rig, rate_hz: float) -> np.ndarray | Non
 
 def reference_instants(times: np.ndarray) -> np.ndarray:
     """(T,) the first camera's instants; where it has no time (a gap in its timestamps), the
-    instant interpolated from its neighbours'."""
+    instant interpolated from its neighbours', or extrapolated at its median frame interval
+    before its first and after its last time."""
     ref = np.array(times[0], dtype=np.float64)
     ok = np.isfinite(ref)
     if ok.all() or ok.sum() < 2:
         return ref
     k = np.arange(len(ref))
-    ref[~ok] = np.interp(k[~ok], k[ok], ref[ok])
+    known = np.flatnonzero(ok)
+    step = float(np.median(np.diff(ref[known]) / np.diff(known)))
+    inside = ~ok & (k > known[0]) & (k < known[-1])
+    ref[inside] = np.interp(k[inside], known, ref[known])
+    before, after = k < known[0], k > known[-1]
+    ref[before] = ref[known[0]] - step * (known[0] - k[before])
+    ref[after] = ref[known[-1]] + step * (k[after] - known[-1])
     return ref
 
 
@@ -109,8 +163,8 @@ def synchronise_blobs(
     Returns
     -------
     blobs : per camera, per frame: (centroids, radius, merged), empty where no track passes
-    dropped : camera index -> blobs that no track could carry to a common instant (seen in one
-        frame only, or at a track's end)
+    dropped : camera index -> blobs of tracks that reach no common instant (a blob seen in
+        one frame only, a track too short to span one)
     """
     out: list[list[Blobs]] = []
     dropped: dict[int, int] = {}
@@ -141,13 +195,20 @@ def synchronise_blobs(
                 continue
             got = resample(vals[:, None, :], t_track, at[want])[:, 0, :]
             ok = np.isfinite(got).all(axis=1)
-            nearest = np.clip(np.searchsorted(t_track, at[want]), 0, len(ks) - 1)
+            if not ok.any():
+                continue
+            carried += len(track)
+            after = np.clip(np.searchsorted(t_track, at[want]), 1, max(len(ks) - 1, 1))
+            before = after - 1
+            closer = np.abs(t_track[np.minimum(after, len(ks) - 1)] - at[want]) < np.abs(
+                t_track[before] - at[want]
+            )
+            nearest = np.where(closer, np.minimum(after, len(ks) - 1), before)
             for w, g, o, nb in zip(want, got, ok, nearest, strict=True):
                 if o:
                     new_xy[w].append(g[:2])
                     new_r[w].append(g[2])
                     new_m[w].append(bool(merged[nb]))
-                    carried += 1
         n_before = sum(len(b[0]) for b in frames)
         dropped[c] = max(0, n_before - carried)
         out.append(
@@ -167,17 +228,36 @@ def blob_tracks(
     blobs: Sequence[Sequence[Blobs | None]], *, max_step_px: float, min_frames: int = 5
 ) -> list[np.ndarray]:
     """Per camera, its blobs linked into 2D tracks (:func:`calib.timing.link_points`) as a
-    (T, K, 2) array of pixels, NaN where track k has no blob; tracks shorter than
-    ``min_frames`` (noise, reflections) are left out."""
+    (T, K, 2) array of pixels, NaN where a column has no blob; tracks shorter than
+    ``min_frames`` (noise, reflections) are left out.
+
+    Tracks that do not overlap in time share a column, with at least two empty frames
+    between them (so resampling never joins them), so K is about the number of tracks alive
+    at once, not the number of tracks in the capture.
+    """
     out = []
     for per in blobs:
         xy = [np.zeros((0, 2)) if b is None else np.asarray(b[0]).reshape(-1, 2) for b in per]
         ids, n = link_points(xy, max_step_px)
-        lengths = np.bincount(np.concatenate(ids), minlength=n) if n else np.zeros(0, int)
-        keep = np.flatnonzero(lengths >= min_frames)
+        flat = np.concatenate(ids) if n else np.zeros(0, np.int64)
+        frame_of = np.concatenate([np.full(len(r), k) for k, r in enumerate(ids)]) if n else flat
+        lengths = np.bincount(flat, minlength=n)
+        first = np.full(n, np.iinfo(np.int64).max)
+        last = np.full(n, -1)
+        np.minimum.at(first, flat, frame_of)
+        np.maximum.at(last, flat, frame_of)
         column = np.full(n, -1)
-        column[keep] = np.arange(len(keep))
-        arr = np.full((len(per), len(keep), 2), np.nan)
+        free_after: list[int] = []  # per column: the last frame it is taken
+        for tid in sorted(np.flatnonzero(lengths >= min_frames), key=lambda t: first[t]):
+            free = [c for c, end in enumerate(free_after) if end + 2 < first[tid]]
+            if free:
+                col = free[0]
+            else:
+                col = len(free_after)
+                free_after.append(-10)
+            column[tid] = col
+            free_after[col] = int(last[tid])
+        arr = np.full((len(per), len(free_after), 2), np.nan)
         for k, (row, pts) in enumerate(zip(ids, xy, strict=True)):
             cols = column[row]
             ok = cols >= 0

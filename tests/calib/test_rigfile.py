@@ -272,3 +272,22 @@ def _write(tmp_path, text):
     path = tmp_path / "plain.toml"
     path.write_text(text)
     return path
+
+
+def test_time_offsets_of_names_filestorage_cannot_hold_are_refused(tmp_path, rng):
+    from jcor.errors import JcorError
+
+    rig = _rig(rng)
+    cams = tuple(replace(c, name=f"cam.{i}") for i, c in enumerate(rig.cameras))
+    meta = replace(
+        rig.metadata,
+        camera_rms_px={},
+        camera_views={},
+        frame_rate_hz=120.0,
+        time_offset_s={"cam.1": 0.002},
+    )
+    odd = Rig(cameras=cams, metadata=meta)
+    with pytest.raises(JcorError, match=r"cam\.1.*write the rig as \.toml"):
+        write_rig(tmp_path / "rig.yaml", odd)
+    assert not list(tmp_path.iterdir())  # nothing left behind
+    assert read_rig(write_rig(tmp_path / "rig.toml", odd)).time_offset_s("cam.1") == 0.002

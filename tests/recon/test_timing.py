@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from recon.frames import Capture
-from recon.timing import camera_times, reference_instants, synchronise_blobs, time_rate_hz
+from recon.timing import (
+    blob_tracks,
+    camera_times,
+    capture_times,
+    reference_instants,
+    synchronise_blobs,
+    time_rate_hz,
+)
 from synth_render.rig_generator import RigSpec, make_rig
 
 RATE = 120.0
@@ -66,6 +73,9 @@ def test_blobs_reach_the_reference_instants(unsynced):
             order = rng.permutation(4)
             per.append((px[k, order], np.full(4, 3.0), np.zeros(4, bool)))
         per[30] = None  # an unreadable frame
+        if c == 1:  # a reflection in one frame: no track carries it to another instant
+            xy, r, m = per[10]
+            per[10] = (np.vstack([xy, [[5.0, 5.0]]]), np.append(r, 3.0), np.append(m, False))
         blobs.append(per)
     at = reference_instants(times)
     out, dropped = synchronise_blobs(blobs, times, at, max_step_px=25.0)
@@ -82,4 +92,37 @@ def test_blobs_reach_the_reference_instants(unsynced):
         # most frames keep all four markers; only the track ends and the unreadable frame lose
         assert full >= T - 12
     assert [len(b[0]) for b in out[0]] == [0 if b is None else 4 for b in blobs[0]]
-    assert dropped[1] > 0
+    assert dropped == {1: 1, 2: 0, 3: 0}
+
+
+def test_tracks_that_do_not_overlap_share_a_column():
+    # marker a in frames 0-9, marker b in frames 12-19, a reflection in frame 5 only
+    T = 20
+    per = []
+    for k in range(T):
+        pts = []
+        if k < 10:
+            pts.append([100 + 2.0 * k, 100])
+        if k >= 12:
+            pts.append([300 + 2.0 * k, 200])
+        if k == 5:
+            pts.append([500.0, 500])
+        xy = np.array(pts).reshape(-1, 2)
+        per.append((xy, np.full(len(xy), 3.0), np.zeros(len(xy), bool)))
+    (arr,) = blob_tracks([per], max_step_px=10.0)
+    assert arr.shape == (T, 1, 2)  # one column: a and b in turn, the reflection left out
+    np.testing.assert_allclose(arr[3, 0], [106, 100])
+    np.testing.assert_allclose(arr[15, 0], [330, 200])
+    assert np.isnan(arr[10:12, 0]).all()
+
+
+def test_own_clock_times_keep_their_spacing_on_the_frame_numbers():
+    frames = {n: [np.zeros((4, 4), np.uint8)] * 6 for n in ("a", "b")}
+    even = 1000.0 + np.arange(6) / RATE  # a camera's uptime: evenly spaced
+    uneven = np.array([0.0, 1.0, 2.5, 3.0, 4.0, 5.0]) / RATE  # a frame exposed late
+    cap = Capture.from_arrays(frames, times={"a": even, "b": uneven}, clock="own")
+    got = capture_times(cap, RATE)
+    np.testing.assert_allclose(got[0], np.arange(6) / RATE)  # even: the frame numbers
+    np.testing.assert_allclose(got[1], uneven)  # uneven: its own spacing, from frame 0
+    ref = np.array([[np.nan, 1.0, 2.0, 3.0, np.nan]])
+    np.testing.assert_allclose(reference_instants(ref), [0.0, 1.0, 2.0, 3.0, 4.0])
