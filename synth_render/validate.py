@@ -167,6 +167,7 @@ class UncorrectedRun:
     """The trials reconstructed without one correction, against the same truth."""
 
     label: str  # what was left uncorrected
+    key: str  # a short name for the verdict's rows
     trials: list[TrialOutcome]  # those that could be reconstructed and estimated
     failures: list[str] = field(default_factory=list)  # "trial_K: why" for the others
 
@@ -521,12 +522,14 @@ def run_validation(
         max(c.position_mm for c in cameras),
     )
     variants: list[tuple[str, Rig, bool]] = []  # (label, rig, synchronise) left uncorrected
+    keys: tuple[str, ...] = ()
     un_alignment = None
     if cals is not None:
         variants = [
             ("no sync step, frames paired by number", cals.uncorrected.rig, False),
             ("offsets measured, not applied to the trials", calib.rig, False),
         ]
+        keys = ("uncorrected: no sync step", "uncorrected: offsets not applied")
         un_alignment = RigAlignment(
             RigidTransform.identity(), align_rigs(cals.uncorrected.rig, true_rig).scale
         )
@@ -609,8 +612,10 @@ def run_validation(
             ),
             uncorrected_rms_px=float(cals.uncorrected.report.rms_px),
             uncorrected=[
-                UncorrectedRun(label, runs, failed)
-                for (label, _, _), runs, failed in zip(variants, uncorrected, failures, strict=True)
+                UncorrectedRun(label, key, runs, failed)
+                for (label, _, _), key, runs, failed in zip(
+                    variants, keys, uncorrected, failures, strict=True
+                )
             ],
             sync=cals.sync,
         )

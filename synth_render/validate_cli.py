@@ -87,7 +87,7 @@ def print_summary(validation) -> None:
         for n, tr, o, s in zip(
             t.names, t.true_offset_frames, t.offset_frames, t.sd_frames, strict=True
         ):
-            print(f"{n:<12} {tr:>+8.3f} {o:>+9.3f} ± {s:<6.3f} {o - tr:>+8.3f}")
+            print(f"{n:<12} {tr:>+8.3f} {o:>+9.4f} ± {s:<7.4f} {o - tr:>+8.4f}")
         print()
         print(f"{'chain':<46} {'rot °':>7} {'pos mm':>7} {'3D mm':>7} {'|d| mm':>7} {'ctr mm':>7}")
         for r in timing_rows(validation):

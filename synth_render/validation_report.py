@@ -42,18 +42,20 @@ def joint_errors(trials, model: LinkModel = LinkModel.CONSISTENT) -> dict[str, f
 def timing_rows(v: Validation) -> list[dict]:
     """Cameras not synchronised: the corrected chain and each uncorrected one side by side.
 
-    One dict per row: ``label``, ``position_mm`` / ``rotation_deg`` (the wand calibration's
-    worst camera against the truth rig), ``marker_rms_mm`` (the worst trial), ``d_mm``,
-    ``L_mm``, ``centre_rms_mm`` (:func:`joint_errors`). Empty for cameras in sync.
+    One dict per row: ``label``, ``key`` (a short name), ``position_mm`` / ``rotation_deg``
+    (the wand calibration's worst camera against the truth rig), ``marker_rms_mm`` (the
+    worst trial), ``d_mm``, ``L_mm``, ``centre_rms_mm`` (:func:`joint_errors`). Empty for
+    cameras in sync.
     """
     t = v.timing
     if t is None:
         return []
 
-    def row(label, cameras, trials):
+    def row(label, key, cameras, trials):
         nan = float("nan")
         return {
             "label": label,
+            "key": key,
             "rotation_deg": max(c.rotation_deg for c in cameras),
             "position_mm": max(c.position_mm for c in cameras),
             "marker_rms_mm": max((tr.marker_rms_mm for tr in trials), default=nan),
@@ -64,10 +66,10 @@ def timing_rows(v: Validation) -> list[dict]:
             ),
         }
 
-    rows = [row("offsets measured and applied", v.cameras, v.trials)]
+    rows = [row("offsets measured and applied", "corrected", v.cameras, v.trials)]
     for k, run in enumerate(t.uncorrected):
         cams = t.uncorrected_cameras if k == 0 else v.cameras
-        rows.append(row(run.label, cams, run.trials))
+        rows.append(row(run.label, run.key, cams, run.trials))
     return rows
 
 
@@ -115,19 +117,19 @@ def stage_summary(v: Validation) -> list[dict]:
         for r in timing_rows(v)[1:]:
             rows += [
                 {
-                    "stage": f"uncorrected ({r['label']}): calibration position",
+                    "stage": f"{r['key']}: calibration position",
                     "value": r["position_mm"],
                     "unit": "mm",
                     "target": None,
                 },
                 {
-                    "stage": f"uncorrected ({r['label']}): 3D markers RMS",
+                    "stage": f"{r['key']}: 3D markers RMS",
                     "value": r["marker_rms_mm"],
                     "unit": "mm",
                     "target": None,
                 },
                 {
-                    "stage": f"uncorrected ({r['label']}): max |d| error",
+                    "stage": f"{r['key']}: max |d| error",
                     "value": r["d_mm"],
                     "unit": "mm",
                     "target": None,
@@ -173,9 +175,14 @@ def diagnosis(v: Validation) -> str:
     return " ".join(parts)
 
 
+def _cell(value) -> str:
+    """A table cell, with ``|`` (as in |d|) escaped so that it does not split the cell."""
+    return str(value).replace("|", "\\|")
+
+
 def _table(header, rows) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    lines = ["| " + " | ".join(_cell(h) for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
 
 
@@ -303,7 +310,7 @@ def timing_section(v: Validation) -> str:
     offsets = _table(
         ["camera", "true (frames)", "measured (frames)", "error (frames)"],
         [
-            [n, f"{tr:+.3f}", f"{o:+.3f} ± {s:.3f}", f"{o - tr:+.3f}"]
+            [n, f"{tr:+.3f}", f"{o:+.4f} ± {s:.4f}", f"{o - tr:+.4f}"]
             for n, tr, o, s in zip(
                 t.names, t.true_offset_frames, t.offset_frames, t.sd_frames, strict=True
             )

@@ -90,8 +90,14 @@ def test_scene_in_sync_runs_the_chain_of_cameras_in_sync(runs):
     assert ref.calibration_method == "wand"
 
 
-def test_report_shows_offsets_curves_and_uncorrected_errors(runs):
+def test_report_shows_offsets_curves_and_uncorrected_errors(runs, capsys):
+    from synth_render.validate_cli import print_summary
+
     _, v = runs
+    print_summary(v)
+    printed = capsys.readouterr().out
+    assert "time offsets (frames at 120 Hz, relative to cam0)" in printed
+    assert "offsets measured and applied" in printed and "time offsets: max error" in printed
     written = write_report(v)
     names = {p.name for p in written}
     assert {"sync_curves.png", "report.md", "validation.json"} <= names
