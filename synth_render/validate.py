@@ -15,11 +15,14 @@ Output folder::
 
 Cameras that are not synchronised (a scene with ``[rig] time_offset_frames``) are calibrated
 the way their user calibrates them: intrinsics from each camera's own board views; the rig
-from the wand with the time offsets measured as a step (:func:`calib.sync.calibrate_synchronised`,
-as ``jcor calibrate --sync`` runs it); the world frame from the static board; the trials
-reconstructed with the offsets applied. Beside that, the same captures without any
+from the wand with the time offsets measured as a step
+(:func:`calib.sync.calibrate_synchronised`, as ``jcor calibrate --sync`` runs it), then every
+intrinsic refined from the wand; the world frame from the static board; the trials
+reconstructed with the offsets applied. Beside that, the same captures without the
 correction (the wand calibrated as if in sync, the trials' frames paired by number) show what
-the offsets cost (:class:`TimingOutcome`).
+the offsets cost (:class:`TimingOutcome`); that rig is
+``OUT/calibration/uncorrected_rig.toml``, and ``OUT/figures/sync_curves.png`` draws the
+residual curves of the wand step.
 """
 
 from __future__ import annotations
@@ -105,8 +108,8 @@ class ValidationOptions:
         In the chain of unsynchronised cameras, the wand bundle adjustment refines every
         intrinsic: focal length, principal point and distortion. Their board intrinsics come
         from each camera's own views (no board view is shared at one instant), which fix the
-        principal point to tens of pixels on a small sensor; the wand, seen by every camera at
-        once once the offsets are known, fixes it well.
+        principal point only to tens of pixels on a small sensor; the wand, which every camera
+        sees at the same instants once the offsets are known, fixes it to under a pixel.
     sync : TimeSync
         ``auto``: when the scene's cameras are not synchronised, intrinsics from each
         camera's own board views, the wand calibration with the time offsets measured as a
