@@ -110,6 +110,12 @@ class ValidationOptions:
         from each camera's own views (no board view is shared at one instant), which fix the
         principal point only to tens of pixels on a small sensor; the wand, which every camera
         sees at the same instants once the offsets are known, fixes it to under a pixel.
+    sync_rounds : int
+        With ``unsynced_refine_all``, the most rounds of measuring the offsets with the rig
+        and calibrating again (:func:`calib.sync.calibrate_synchronised`; it stops once the
+        offsets change by less than 0.005 frame). Each round takes only part of the
+        remaining error away (from a half to a twentieth of it, by the wand's path): the rig,
+        calibrated at the current offsets, bends to absorb most of their error.
     sync : TimeSync
         ``auto``: when the scene's cameras are not synchronised, intrinsics from each
         camera's own board views, the wand calibration with the time offsets measured as a
@@ -126,6 +132,7 @@ class ValidationOptions:
     refine_intrinsics: bool = False
     centroid_fit: CentroidFit = CentroidFit.WEIGHTED
     unsynced_refine_all: bool = True
+    sync_rounds: int = field(default=8, metadata={"range": at_least(1)})
     sync: TimeSync = TimeSync.AUTO
     progress: bool = False
     targets: Targets = field(default_factory=Targets)
@@ -326,8 +333,8 @@ def calibrate_unsynchronised(
     wand with the offsets measured as a step (:func:`calib.sync.calibrate_synchronised`, the
     step of ``jcor calibrate --sync``); the world from the static board
     (:func:`world_from_static_board`). With ``opts.unsynced_refine_all`` the offsets are
-    measured first with the board intrinsics held, then again, from those, with every
-    intrinsic refined in the wand bundle adjustment. The same wand calibrated as if the
+    measured first without the poses, then in rounds with the rig, every intrinsic refined
+    in the wand bundle adjustment. The same wand calibrated as if the
     cameras were in sync (the board intrinsics held, as ``jcor calibrate --wand`` without
     ``--sync`` does) is returned beside it, in the same world.
     """
@@ -335,7 +342,7 @@ def calibrate_unsynchronised(
 
     from calib.bundle import BundleOptions
     from calib.calibrate import CalibrationOptions, calibrate_wand, wand_options
-    from calib.sync import calibrate_synchronised
+    from calib.sync import calibrate_synchronised, estimate_offsets
     from calib.wand import read_wand
     from recon.frames import open_capture
     from recon.observations import wand_observations
@@ -345,28 +352,34 @@ def calibrate_unsynchronised(
     wand = read_wand(cal_dir / "wand.toml")
     capture = open_capture(cal_dir / "wand", list(true_names))
     wobs, _ = wand_observations(capture, wand, cams, 1, opts.progress)
-    # first the board intrinsics held (as jcor calibrate --sync holds them)
+    # the board intrinsics held, as jcor calibrate --wand holds them
     held = wand_options(refine_intrinsics=opts.refine_intrinsics)
     rate = scene.motion.rate_hz
     base = capture_times(capture, rate)
-    result, sync = calibrate_synchronised(
-        lambda o: calibrate_wand(wand, o, cams, options=held), wobs, base, rate
-    )
-    options = held
-    if opts.unsynced_refine_all:  # every intrinsic, the principal point too (see the option)
-        options = CalibrationOptions(bundle=BundleOptions(), refine_intrinsics=True)
-        # from the offsets just measured: the pose-free first measurement is not repeated
+    # uncorrected: the wand calibrated as if the cameras were in sync
+    plain = calibrate_wand(wand, wobs, cams, options=held)
+    if not opts.unsynced_refine_all:  # exactly jcor calibrate --sync
         result, sync = calibrate_synchronised(
-            lambda o: calibrate_wand(wand, o, cams, options=options),
+            lambda o: calibrate_wand(wand, o, cams, options=held), wobs, base, rate
+        )
+    else:
+        # The first, pose-free measurement (that of calibrate_synchronised) from the
+        # uncorrected rig; then rounds with every intrinsic refined (see the option). With
+        # the board intrinsics held, rounds with the rig would drift from it instead: the
+        # rig bends to their errors, and the offsets measured with it follow.
+        first = estimate_offsets(
+            plain.rig.cameras, list(wobs), list(base), rate, labelled=True, fit_geometry=True
+        )
+        log.info("time offsets without the poses: %s frames", np.round(first.offset_frames, 4))
+        full = CalibrationOptions(bundle=BundleOptions(), refine_intrinsics=True)
+        result, sync = calibrate_synchronised(
+            lambda o: calibrate_wand(wand, o, cams, options=full),
             wobs,
             base,
             rate,
-            offsets_s=sync.offset_s,
+            offsets_s=first.offset_s,
+            rounds=opts.sync_rounds,
         )
-
-    # uncorrected: the wand as jcor calibrate --wand calibrates it without --sync (refining
-    # every intrinsic there too would bend them further, to absorb the offsets)
-    plain = calibrate_wand(wand, wobs, cams, options=held)
     moved = world_from_static_board(cal_dir, result.rig, scene)
     corrected = replace(result, rig=moved)
     uncorrected = replace(plain, rig=world_from_static_board(cal_dir, plain.rig, scene))
