@@ -52,6 +52,7 @@ log = logging.getLogger(__name__)
 
 MODELS = (LinkModel.CONSISTENT, LinkModel.PAPER)  # the one that has targets first
 TRIAL_SEED_STRIDE = 1000  # trial k renders with seed scene.seed + k * stride
+POSE_FREE_STOP_FRAMES = 0.005  # ValidationOptions.pose_free_rounds stop at this change
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -110,6 +111,14 @@ class ValidationOptions:
         from each camera's own views (no board view is shared at one instant), which fix the
         principal point only to tens of pixels on a small sensor; the wand, which every camera
         sees at the same instants once the offsets are known, fixes it to under a pixel.
+    pose_free_rounds : int
+        With ``unsynced_refine_all``, the pose-free measurement of the offsets (each pair's
+        relative pose fitted at every trial offset, :func:`calib.sync.estimate_offsets` with
+        ``fit_geometry``) is repeated up to this many times, each from the intrinsics refined
+        in a wand calibration at the offsets last measured, until they change by less than
+        :data:`POSE_FREE_STOP_FRAMES`. The first measurement starts from the board
+        intrinsics, whose errors bias it (0.035 frame on one seed of the unsynced scene,
+        0.004 after two repeats).
     sync_rounds : int
         With ``unsynced_refine_all``, the most rounds of measuring the offsets with the rig
         and calibrating again (:func:`calib.sync.calibrate_synchronised`; it stops once the
@@ -132,6 +141,7 @@ class ValidationOptions:
     refine_intrinsics: bool = False
     centroid_fit: CentroidFit = CentroidFit.WEIGHTED
     unsynced_refine_all: bool = True
+    pose_free_rounds: int = field(default=3, metadata={"range": at_least(0)})
     sync_rounds: int = field(default=8, metadata={"range": at_least(1)})
     sync: TimeSync = TimeSync.AUTO
     progress: bool = False
@@ -342,7 +352,7 @@ def calibrate_unsynchronised(
 
     from calib.bundle import BundleOptions
     from calib.calibrate import CalibrationOptions, calibrate_wand, wand_options
-    from calib.sync import calibrate_synchronised, estimate_offsets
+    from calib.sync import calibrate_synchronised, estimate_offsets, synchronise
     from calib.wand import read_wand
     from recon.frames import open_capture
     from recon.observations import wand_observations
@@ -363,21 +373,32 @@ def calibrate_unsynchronised(
             lambda o: calibrate_wand(wand, o, cams, options=held), wobs, base, rate
         )
     else:
-        # The first, pose-free measurement (that of calibrate_synchronised) from the
-        # uncorrected rig; then rounds with every intrinsic refined (see the option). With
-        # the board intrinsics held, rounds with the rig would drift from it instead: the
-        # rig bends to their errors, and the offsets measured with it follow.
-        first = estimate_offsets(
-            plain.rig.cameras, list(wobs), list(base), rate, labelled=True, fit_geometry=True
-        )
-        log.info("time offsets without the poses: %s frames", np.round(first.offset_frames, 4))
+        # The pose-free measurement (the first step of calibrate_synchronised) from the
+        # uncorrected rig, then again from the intrinsics refined at its offsets (see
+        # pose_free_rounds); then rounds with the rig, every intrinsic refined. With the
+        # board intrinsics held, rounds with the rig would drift from the first measurement
+        # instead: the rig bends to their errors, and the offsets measured with it follow.
         full = CalibrationOptions(bundle=BundleOptions(), refine_intrinsics=True)
+        rig_cams = plain.rig.cameras
+        offsets = None
+        for k in range(opts.pose_free_rounds + 1):
+            found = estimate_offsets(
+                rig_cams, list(wobs), list(base), rate, labelled=True, fit_geometry=True
+            ).offset_s
+            log.info("time offsets without the poses (%d): %s frames", k, np.round(found * rate, 4))
+            change = np.inf if offsets is None else float(np.max(np.abs(found - offsets))) * rate
+            offsets = found
+            if change < POSE_FREE_STOP_FRAMES or k == opts.pose_free_rounds:
+                break
+            # the intrinsics refined at these offsets, for the next pose-free measurement
+            synced = synchronise(wobs, base, offsets)[0]
+            rig_cams = calibrate_wand(wand, synced, cams, options=full).rig.cameras
         result, sync = calibrate_synchronised(
             lambda o: calibrate_wand(wand, o, cams, options=full),
             wobs,
             base,
             rate,
-            offsets_s=first.offset_s,
+            offsets_s=offsets,
             rounds=opts.sync_rounds,
         )
     moved = world_from_static_board(cal_dir, result.rig, scene)
