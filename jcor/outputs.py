@@ -520,8 +520,16 @@ class OutputSet:
         self._staged.append((tmp, target))
 
     def commit(self) -> None:
-        """Rename every staged file and swap every built folder into place, together."""
+        """Rename every staged file and swap every built folder into place, together.
+
+        SIGINT and SIGTERM are held until the set is in place, then delivered: blocked for
+        this thread, and, since the kernel may hand a process signal to any other thread
+        (a progress bar's, a pool's), also deferred by the handlers Python runs in the main
+        thread.
+        """
         blocked = _block_signals()
+        held: list[int] = []
+        deferred = _defer_signals(held)
         try:
             for _o, _p, work, *_ in self._replace:
                 (work / MARKER).write_text(f"written by {self.command}\n", encoding="utf-8")
@@ -546,7 +554,11 @@ class OutputSet:
                 if old.exists():
                     shutil.rmtree(old, ignore_errors=True)
         finally:
+            for sig, handler in deferred.items():
+                signal.signal(sig, handler)
             _unblock_signals(blocked)
+            if held:  # now that the set is in place, as if it had just arrived
+                signal.raise_signal(held[0])
 
     def _rename_staged(self) -> None:
         """Rename every staged file onto its target; if one rename fails, put back the ones
@@ -659,6 +671,21 @@ class OutputSet:
             with contextlib.suppress(ValueError, TypeError):
                 signal.signal(sig, h)
         self._handlers = {}
+
+
+def _defer_signals(held: list[int]) -> dict:
+    """Replace the SIGINT and SIGTERM handlers with ones that only note the signal in
+    ``held``; returns the handlers replaced (none outside the main thread)."""
+
+    def note(signum, frame):
+        held.append(signum)
+
+    previous = {}
+    with contextlib.suppress(ValueError):  # not the main thread: Python runs no handler here
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                previous[sig] = signal.signal(sig, note)
+    return previous
 
 
 def _block_signals():

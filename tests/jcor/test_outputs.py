@@ -400,3 +400,25 @@ def test_sigint_during_commit_is_held_until_the_set_is_in_place(tmp_path, monkey
             write_text_atomic(a, "a")
             write_text_atomic(b, "b")
     assert a.read_text() == "a" and b.read_text() == "b"
+
+
+def test_sigint_to_another_thread_during_commit_is_held_too(tmp_path, monkeypatch):
+    """The kernel may hand Ctrl-C to any thread (a progress bar's, a pool's), which the
+    block of the committing thread does not cover; Python then runs the SIGINT handler in the
+    main thread, mid-commit. That handler too waits until the set is in place."""
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    real = os.replace
+    calls = []
+
+    def replace_then_interrupt(src, dst):
+        real(src, dst)
+        calls.append(dst)
+        if len(calls) == 1:  # what Python does when another thread took the signal
+            signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
+
+    monkeypatch.setattr(os, "replace", replace_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        with OutputSet("jcor x"):
+            write_text_atomic(a, "a")
+            write_text_atomic(b, "b")
+    assert a.read_text() == "a" and b.read_text() == "b"
