@@ -29,6 +29,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from calib.calibrate import CalibrationOptions
     from calib.rig import UpAxis, WorldFrame
     from jcor.options import add_option, at_least, checked
+    from recon.cli import add_timestamps_argument
 
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = EXAMPLES
@@ -118,13 +119,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="PX",
         help="robust loss scale, px",
     )
-    parser.add_argument(
-        "--timestamps",
-        default=None,
-        metavar="TABLE",
-        help="the frames' capture times, one table for all cameras (caliscope's "
-        "timestamps.csv); by default CAPTURE/timestamps.csv or CAPTURE/<camera>.csv when there",
-    )
+    add_timestamps_argument(parser)
     parser.add_argument(
         "--sync",
         action="store_true",
@@ -304,7 +299,13 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
                 args.every,
                 args.every,
             )
-        result, sync = calibrate_synchronised(calibrate, obs, base, rate, offsets_s=given)
+        # With intrinsics held, rounds with the rig can drift from the pose-free measurement
+        # (the rig bends to the intrinsics' errors and the offsets follow): two rounds only.
+        # Refined, each round takes part of the remaining error away: up to eight.
+        rounds = 8 if args.refine_intrinsics or intrinsics is None else 2
+        result, sync = calibrate_synchronised(
+            calibrate, obs, base, rate, offsets_s=given, rounds=rounds
+        )
         print(sync.format())
         plot_sync_curves(sync, sync_figure_path(args))
         log.info("wrote the time-offset curves to %s", sync_figure_path(args))

@@ -45,9 +45,11 @@ from jcor.options import POSITIVE, at_least, check_ranges
 log = logging.getLogger(__name__)
 
 IN_SYNC_FRAMES = 0.01  # an offset this small, and within 2 sd of 0, is written as 0
+STOP_FRAMES = 0.005  # calibrate_synchronised stops when the offsets change by less
 
 __all__ = [
     "IN_SYNC_FRAMES",
+    "STOP_FRAMES",
     "PairOffset",
     "SyncCurve",
     "SyncOptions",
@@ -484,14 +486,7 @@ def estimate_offsets(
 
 def _combine(found, C: int, names, why) -> tuple[np.ndarray, np.ndarray]:
     """Weighted least squares of the pairs' offsets, the first camera's fixed at 0."""
-    linked = {0}
-    grew = True
-    while grew:
-        grew = False
-        for p in found:
-            if (p.i in linked) != (p.j in linked):
-                linked |= {p.i, p.j}
-                grew = True
+    linked = _linked(found)
     lost = [c for c in range(C) if c not in linked]
     if lost:
         reasons = sorted({r for (i, j), r in why.items() if i in lost or j in lost})
@@ -523,15 +518,19 @@ def _combine(found, C: int, names, why) -> tuple[np.ndarray, np.ndarray]:
 
 def _breaks(pairs, k: int, C: int) -> bool:
     """Whether leaving out pair ``k`` leaves a camera without a path to the first."""
-    rest = [p for m, p in enumerate(pairs) if m != k]
+    return len(_linked([p for m, p in enumerate(pairs) if m != k])) < C
+
+
+def _linked(pairs) -> set[int]:
+    """The cameras joined to the first (0) through ``pairs``."""
     linked, grew = {0}, True
     while grew:
         grew = False
-        for p in rest:
+        for p in pairs:
             if (p.i in linked) != (p.j in linked):
                 linked |= {p.i, p.j}
                 grew = True
-    return len(linked) < C
+    return linked
 
 
 def _least_squares(found, C: int):
@@ -617,17 +616,23 @@ def calibrate_synchronised(
     *,
     offsets_s=None,
     options: SyncOptions | None = None,
-    rounds: int = 2,
+    rounds: int = 8,
+    pose_free_rounds: int = 3,
+    cameras: Sequence[Camera] | None = None,
 ) -> tuple[CalibrationResult, SyncResult]:
     """A calibration of unsynchronised cameras, with their time offsets measured as a step.
 
     A calibration of unsynchronised cameras bends to absorb their offsets, so the offsets are
-    first measured without the rig's poses: each pair's essential matrix is fitted to the
-    labelled points at each trial offset (``fit_geometry``). The observations are brought to
-    the first camera's instants with them and calibrated; the offsets are measured again
-    with that rig from the observations as filmed, and the calibration repeated, ``rounds``
-    times or until the offsets change by less than 0.005 frame. ``offsets_s`` (e.g. from an
-    earlier rig) replaces the first, pose-free measurement.
+    first measured without trusting the poses: each pair's relative pose is fitted to the
+    labelled points at each trial offset (``fit_geometry``), with the intrinsics of
+    ``cameras`` (default: those of ``calibrate(observations)``). That measurement leans on the
+    intrinsics, so it is repeated with the intrinsics calibrated at the offsets just found, up
+    to ``pose_free_rounds`` times, until they change by less than :data:`STOP_FRAMES`; each
+    repeat removes most of the error the intrinsics left. The observations are then brought to
+    the first camera's instants and calibrated, the offsets measured again with that rig from
+    the observations as filmed, and the calibration repeated, up to ``rounds`` times or until
+    the offsets change by less than :data:`STOP_FRAMES`. ``offsets_s`` (e.g. from an earlier
+    rig) replaces the pose-free measurement.
 
     Parameters
     ----------
@@ -652,18 +657,23 @@ def calibrate_synchronised(
     obs = np.asarray(observations, dtype=np.float64)
     tt = np.asarray(times, dtype=np.float64)
     if offsets_s is None or not np.any(offsets_s):
-        cams = calibrate(obs).rig.cameras  # its intrinsics; its poses bend to the offsets
-        first = estimate_offsets(
-            cams,
-            list(obs),
-            list(tt),
-            rate_hz,
-            options,
-            labelled=True,
-            fit_geometry=True,
-        )
-        log.info("time offsets without the poses: %s frames", np.round(first.offset_frames, 4))
-        current = first.offset_s
+        cams = calibrate(obs).rig.cameras if cameras is None else cameras
+        current = None
+        for k in range(pose_free_rounds + 1):
+            found = estimate_offsets(
+                cams, list(obs), list(tt), rate_hz, options, labelled=True, fit_geometry=True
+            ).offset_s
+            log.info(
+                "time offsets without the poses (%d): %s frames",
+                k + 1,
+                np.round(found * rate_hz, 4),
+            )
+            change = np.inf if current is None else float(np.max(np.abs(found - current)))
+            current = found
+            if change * rate_hz < STOP_FRAMES or k == pose_free_rounds:
+                break
+            # the intrinsics calibrated at these offsets, for the next pose-free measurement
+            cams = calibrate(synchronise(obs, tt, current)[0]).rig.cameras
     else:
         current = np.asarray(offsets_s, dtype=np.float64)
     result = calibrate(synchronise(obs, tt, current)[0])
@@ -676,7 +686,7 @@ def calibrate_synchronised(
         log.info("time offsets, round %d: %s frames", r + 1, np.round(sync.offset_frames, 4))
         current = sync.offset_s
         result = calibrate(synchronise(obs, tt, current)[0])
-        if change < 0.005:
+        if change < STOP_FRAMES:
             break
     return replace(result, rig=sync.applied_to(result.rig)), sync
 

@@ -50,13 +50,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "strict",
         help="fail when cameras hold different numbers of frames",
     )
-    parser.add_argument(
-        "--timestamps",
-        default=None,
-        metavar="TABLE",
-        help="the frames' capture times, one table for all cameras (caliscope's "
-        "timestamps.csv); by default CAPTURE/timestamps.csv or CAPTURE/<camera>.csv when there",
-    )
+    add_timestamps_argument(parser)
     add_option(
         parser,
         "--no-sync",
@@ -117,6 +111,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="write output even when some markers are never found",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def add_timestamps_argument(parser: argparse.ArgumentParser) -> None:
+    """``--timestamps TABLE``, the one option of every command that opens a capture."""
+    parser.add_argument(
+        "--timestamps",
+        default=None,
+        metavar="TABLE",
+        help="the frames' capture times, one table for all cameras (caliscope's "
+        "timestamps.csv); by default CAPTURE/timestamps.csv or CAPTURE/<camera>.csv when there",
+    )
 
 
 def _markerset(arg, rename=None):

@@ -18,6 +18,7 @@ import argparse
 def configure(parser: argparse.ArgumentParser) -> None:
     from calib.sync import SyncOptions
     from jcor.options import add_option
+    from recon.cli import add_timestamps_argument
     from recon.detect import DetectOptions
     from recon.options import ReconOptions
 
@@ -45,13 +46,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="the residual-against-offset curves (default: <rig stem>.sync.png beside the rig "
         "written)",
     )
-    parser.add_argument(
-        "--timestamps",
-        default=None,
-        metavar="TABLE",
-        help="the frames' capture times, one table for all cameras (caliscope's "
-        "timestamps.csv); by default CAPTURE/timestamps.csv or CAPTURE/<camera>.csv when there",
-    )
+    add_timestamps_argument(parser)
     add_option(
         parser,
         "--rate",

@@ -52,7 +52,6 @@ log = logging.getLogger(__name__)
 
 MODELS = (LinkModel.CONSISTENT, LinkModel.PAPER)  # the one that has targets first
 TRIAL_SEED_STRIDE = 1000  # trial k renders with seed scene.seed + k * stride
-POSE_FREE_STOP_FRAMES = 0.005  # ValidationOptions.pose_free_rounds stop at this change
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -116,7 +115,8 @@ class ValidationOptions:
         relative pose fitted at every trial offset, :func:`calib.sync.estimate_offsets` with
         ``fit_geometry``) is repeated up to this many times, each from the intrinsics refined
         in a wand calibration at the offsets last measured, until they change by less than
-        :data:`POSE_FREE_STOP_FRAMES`. The first measurement starts from the board
+        :data:`calib.sync.STOP_FRAMES` (``pose_free_rounds`` of
+        :func:`calib.sync.calibrate_synchronised`). The first measurement starts from the board
         intrinsics, whose errors bias it (0.035 frame on one seed of the unsynced scene,
         0.004 after two repeats).
     sync_rounds : int
@@ -352,7 +352,7 @@ def calibrate_unsynchronised(
 
     from calib.bundle import BundleOptions
     from calib.calibrate import CalibrationOptions, calibrate_wand, wand_options
-    from calib.sync import calibrate_synchronised, estimate_offsets, synchronise
+    from calib.sync import calibrate_synchronised
     from calib.wand import read_wand
     from recon.frames import open_capture
     from recon.observations import wand_observations
@@ -373,33 +373,20 @@ def calibrate_unsynchronised(
             lambda o: calibrate_wand(wand, o, cams, options=held), wobs, base, rate
         )
     else:
-        # The pose-free measurement (the first step of calibrate_synchronised) from the
-        # uncorrected rig, then again from the intrinsics refined at its offsets (see
-        # pose_free_rounds); then rounds with the rig, every intrinsic refined. With the
-        # board intrinsics held, rounds with the rig would drift from the first measurement
-        # instead: the rig bends to their errors, and the offsets measured with it follow.
+        # The pose-free measurement from the uncorrected rig's intrinsics, repeated from the
+        # intrinsics refined at its offsets (pose_free_rounds); then rounds with the rig,
+        # every intrinsic refined. With the board intrinsics held, rounds with the rig would
+        # drift from the first measurement instead: the rig bends to their errors, and the
+        # offsets measured with it follow.
         full = CalibrationOptions(bundle=BundleOptions(), refine_intrinsics=True)
-        rig_cams = plain.rig.cameras
-        offsets = None
-        for k in range(opts.pose_free_rounds + 1):
-            found = estimate_offsets(
-                rig_cams, list(wobs), list(base), rate, labelled=True, fit_geometry=True
-            ).offset_s
-            log.info("time offsets without the poses (%d): %s frames", k, np.round(found * rate, 4))
-            change = np.inf if offsets is None else float(np.max(np.abs(found - offsets))) * rate
-            offsets = found
-            if change < POSE_FREE_STOP_FRAMES or k == opts.pose_free_rounds:
-                break
-            # the intrinsics refined at these offsets, for the next pose-free measurement
-            synced = synchronise(wobs, base, offsets)[0]
-            rig_cams = calibrate_wand(wand, synced, cams, options=full).rig.cameras
         result, sync = calibrate_synchronised(
             lambda o: calibrate_wand(wand, o, cams, options=full),
             wobs,
             base,
             rate,
-            offsets_s=offsets,
             rounds=opts.sync_rounds,
+            pose_free_rounds=opts.pose_free_rounds,
+            cameras=plain.rig.cameras,
         )
     moved = world_from_static_board(cal_dir, result.rig, scene)
     corrected = replace(result, rig=moved)
