@@ -185,7 +185,9 @@ class SyncResult:
             self.names, self.offset_frames, self.sd_frames, self.residual_px, strict=True
         ):
             ms, sms = 1000 * o / self.rate_hz, 1000 * s / self.rate_hz
-            lines.append(f"{n:<12} {o:>+9.3f} ± {s:<6.3f} {ms:>+9.3f} ± {sms:<6.3f} {r:>14.3f}")
+            lines.append(
+                f"{n:<12} {o:>+9.3f} ± {_sd_text(s):<6} {ms:>+9.3f} ± {_sd_text(sms):<6} {r:>14.3f}"
+            )
         same = [n for n, z in zip(self.names[1:], self.in_sync[1:], strict=True) if z]
         if same:
             lines.append(
@@ -194,6 +196,13 @@ class SyncResult:
             )
         lines.append(f"(at {self.rate_hz:g} Hz; offsets relative to camera {self.names[0]})")
         return "\n".join(lines)
+
+
+def _sd_text(sd: float) -> str:
+    """An uncertainty to three decimals, or to two significant figures below 0.001."""
+    if not np.isfinite(sd):
+        return "?"
+    return f"{sd:.3f}" if sd == 0 or sd >= 0.001 else f"{sd:.2g}"
 
 
 class _Pair:
@@ -708,7 +717,7 @@ def plot_sync_curves(result: SyncResult, path, *, title: str | None = None):
         top, bottom = axes[0, c], axes[1, c]
         top.plot(curve.offsets_frames, curve.residual_px, "o-", ms=2.5, lw=1, color="0.3")
         top.axvline(o, color="tab:red", lw=1)
-        top.set_title(f"{curve.camera}: {o:+.3f} ± {s:.3f} frames", fontsize=9)
+        top.set_title(f"{curve.camera}: {o:+.4f} ± {_sd_text(s)} frames", fontsize=9)
         top.set_xlabel("offset (frames)")
         bottom.plot(curve.fine_offsets_frames, curve.fine_residual_px, "-", lw=1.2, color="0.2")
         bottom.axvspan(o - 2 * s, o + 2 * s, color="tab:red", alpha=0.25, lw=0)
