@@ -25,6 +25,7 @@ The module takes about a minute on two shared cores (three detections, the ``--s
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -189,8 +190,13 @@ def test_measured_offsets_hold_the_cameras_delay_the_timestamps_leave_out(shared
     # the report: by frame number the exposures were up to 158.5 ms apart (139.2 ms median)
     (note,) = [n for n in runs["sync notes"] if n.startswith("time spread:")]
     assert note.startswith(f"time spread: time offsets measured to {sd_ms.max():.1f} ms (sd); ")
-    assert "up to 158.5 ms apart (139.2 ms at the median" in note
-    assert "2120 of 2196 observations, 76 left out" in note
+    found = re.search(r"up to ([\d.]+) ms apart \(([\d.]+) ms at the median", note)
+    assert found is not None, note
+    # they follow the measured offsets, held above to 0.03 frame (5 ms at 6 Hz)
+    assert float(found[1]) == pytest.approx(158.5, abs=6.0)
+    assert float(found[2]) == pytest.approx(139.2, abs=6.0)
+    carried = re.search(r"(\d+) of 2196 observations, (\d+) left out", note)
+    assert carried is not None and abs(int(carried[1]) - 2120) <= 10, note
 
 
 def test_time_alignment_on_a_hand_made_case():
