@@ -273,7 +273,7 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
 
     from calib.sync import calibrate_synchronised, plot_sync_curves, synchronise
     from calib.timing import SAME_INSTANT_S, time_alignment
-    from recon.timing import capture_times, frame_rate_hz
+    from recon.timing import capture_times, check_time_base, frame_rate_hz, time_base
 
     log = logging.getLogger("calib.cli")
     rig_rate = intrinsics.metadata.frame_rate_hz if intrinsics is not None else None
@@ -304,13 +304,15 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
         # Refined, each round takes part of the remaining error away: up to eight.
         rounds = 8 if args.refine_intrinsics or intrinsics is None else 2
         result, sync = calibrate_synchronised(
-            calibrate, obs, base, rate, offsets_s=given, rounds=rounds
+            calibrate, obs, base, rate, offsets_s=given, rounds=rounds, time_base=time_base(capture)
         )
         print(sync.format())
         plot_sync_curves(sync, sync_figure_path(args))
         log.info("wrote the time-offset curves to %s", sync_figure_path(args))
         sd_ms = 1000 * float(np.max(sync.sd_s))
         return noted(result, sync.offset_s, f"time offsets measured to {sd_ms:.1f} ms (sd); ")
+    if intrinsics is not None:
+        check_time_base(capture, intrinsics)
     times = base + given[:, None]
     if np.all((np.abs(times - times[:1]) <= SAME_INSTANT_S) | ~np.isfinite(times)):
         return calibrate(obs)
@@ -339,6 +341,7 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
         frame_rate_hz=rate,
         time_offset_s=dict(intrinsics.metadata.time_offset_s),
         time_offset_sd_s=dict(intrinsics.metadata.time_offset_sd_s),
+        time_base=intrinsics.metadata.time_base,
     )
     return replace(result, rig=replace(result.rig, metadata=meta))
 

@@ -42,6 +42,7 @@ class UpAxis(StrEnum):
 
 MAX_FRAME_RATE_HZ = 1e6
 MAX_TIME_OFFSET_S = 3600.0
+TIME_BASES = ("frame-numbers", "timestamps")  # what time offsets are measured against
 
 
 def _number(value, what: str) -> float:
@@ -93,6 +94,9 @@ class RigMetadata:
         camera's clock (positive: later). A camera not listed has offset 0 (in sync).
     time_offset_sd_s : mapping str -> float
         The standard uncertainty of each measured offset, s.
+    time_base : str or None
+        What the offsets were measured against: ``"frame-numbers"`` (frame number / rate) or
+        ``"timestamps"`` (the capture's frame times on one clock); None when not recorded.
     extra : mapping str -> TOML value
         Any other metadata key (e.g. anipose's ``adjusted`` and ``error``), kept for the round
         trip.
@@ -110,6 +114,7 @@ class RigMetadata:
     frame_rate_hz: float | None = None
     time_offset_s: Mapping[str, float] = field(default_factory=dict)
     time_offset_sd_s: Mapping[str, float] = field(default_factory=dict)
+    time_base: str | None = None
     extra: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -157,6 +162,10 @@ class RigMetadata:
                     + "); measure it again with `jcor sync`"
                 )
             object.__setattr__(self, key, table)
+        if self.time_base is not None and self.time_base not in TIME_BASES:
+            raise ValueError(
+                f"metadata time_base: {self.time_base!r} is not one of {', '.join(TIME_BASES)}"
+            )
         if self.time_offset_s and any(self.time_offset_s.values()) and self.frame_rate_hz is None:
             raise ValueError(
                 "metadata time_offset_s: time offsets need the frame rate they were measured at "

@@ -80,6 +80,7 @@ _METADATA_FIELDS = (
     "frame_rate_hz",
     "time_offset_s",
     "time_offset_sd_s",
+    "time_base",
 )
 _CAMERA_TABLES = ("camera_rms_px", "camera_views", "time_offset_s", "time_offset_sd_s")
 
@@ -368,6 +369,8 @@ def _metadata_table(meta: RigMetadata) -> dict[str, object]:
     }
     if meta.method:
         out["method"] = meta.method
+    if meta.time_base is not None:
+        out["time_base"] = meta.time_base
     for key in ("rms_px", "wand_length_error_mean_mm", "wand_length_error_sd_mm", "frame_rate_hz"):
         v = getattr(meta, key)
         if v is not None:

@@ -163,16 +163,18 @@ class SyncResult:
         o = np.abs(self.offset_frames)
         return (o <= IN_SYNC_FRAMES) & (o <= 2 * np.nan_to_num(self.sd_frames, nan=np.inf))
 
-    def applied_to(self, rig: Rig) -> Rig:
-        """``rig`` with these offsets (s) and the rate in its metadata. An offset that cannot be
-        told from 0 (:attr:`in_sync`) is written as 0, so a synchronised rig stays one and its
-        frames pass through reconstruction untouched."""
+    def applied_to(self, rig: Rig, time_base: str | None = None) -> Rig:
+        """``rig`` with these offsets (s), the rate and what they were measured against
+        (``time_base``, see :attr:`calib.rig.RigMetadata.time_base`) in its metadata. An
+        offset that cannot be told from 0 (:attr:`in_sync`) is written as 0, so a
+        synchronised rig stays one and its frames pass through reconstruction untouched."""
         offsets = np.where(self.in_sync, 0.0, self.offset_s)
         meta = replace(
             rig.metadata,
             frame_rate_hz=self.rate_hz,
             time_offset_s={n: float(v) for n, v in zip(self.names, offsets, strict=True)},
             time_offset_sd_s={n: float(v) for n, v in zip(self.names, self.sd_s, strict=True)},
+            time_base=time_base,
         )
         return replace(rig, metadata=meta)
 
@@ -628,6 +630,7 @@ def calibrate_synchronised(
     rounds: int = 8,
     pose_free_rounds: int = 3,
     cameras: Sequence[Camera] | None = None,
+    time_base: str | None = None,
 ) -> tuple[CalibrationResult, SyncResult]:
     """A calibration of unsynchronised cameras, with their time offsets measured as a step.
 
@@ -653,11 +656,13 @@ def calibrate_synchronised(
         When each camera exposed each frame by its own account (frame number / rate, or
         timestamps), s.
     rate_hz : float
+    time_base : str or None
+        What ``times`` are (``"frame-numbers"`` or ``"timestamps"``), recorded in the rig.
 
     Returns
     -------
     result : CalibrationResult
-        Its rig carries the offsets, their uncertainties and the rate.
+        Its rig carries the offsets, their uncertainties, the rate and the time base.
     sync : SyncResult
         The last measurement (its curves for :func:`plot_sync_curves`).
     """
@@ -697,7 +702,7 @@ def calibrate_synchronised(
         result = calibrate(synchronise(obs, tt, current)[0])
         if change < STOP_FRAMES:
             break
-    return replace(result, rig=sync.applied_to(result.rig)), sync
+    return replace(result, rig=sync.applied_to(result.rig, time_base)), sync
 
 
 def plot_sync_curves(result: SyncResult, path, *, title: str | None = None):

@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     from recon.frames import open_capture
     from recon.observations import camera_names
     from recon.options import ReconOptions
-    from recon.timing import blob_tracks, capture_times, frame_rate_hz
+    from recon.timing import blob_tracks, capture_times, frame_rate_hz, time_base
 
     rig_path = Path(args.rig)
     out = Path(args.output) if args.output is not None else rig_path
@@ -149,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         SyncOptions(max_offset_frames=args.max_offset_frames),
     )
     with outputs:
-        write_rig(out, result.applied_to(rig))
+        write_rig(out, result.applied_to(rig, time_base(cap)))
         plot_sync_curves(result, figure)
     print(result.format())
     print(f"wrote {out} (time offsets) and {figure} (residual curves)")

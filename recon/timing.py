@@ -29,9 +29,11 @@ __all__ = [
     "blob_tracks",
     "camera_times",
     "capture_times",
+    "check_time_base",
     "frame_rate_hz",
     "reference_instants",
     "synchronise_blobs",
+    "time_base",
     "time_rate_hz",
 ]
 
@@ -111,10 +113,37 @@ def capture_times(capture: Capture, rate_hz: float) -> np.ndarray:
     return out
 
 
+def time_base(capture: Capture) -> str:
+    """What :func:`capture_times` times this capture's frames by: ``"timestamps"`` (frame
+    times on one clock) or ``"frame-numbers"``."""
+    return (
+        "timestamps"
+        if capture.times is not None and capture.clock == "common"
+        else ("frame-numbers")
+    )
+
+
+def check_time_base(capture: Capture, rig: Rig) -> None:
+    """Warn when the rig's time offsets were measured against another time base than the one
+    this capture's frames are timed by (the offsets then mean something else here)."""
+    measured = rig.metadata.time_base
+    here = time_base(capture)
+    if rig.synchronised or measured is None or measured == here:
+        return
+    log.warning(
+        "the rig's time offsets were measured against %s, but this capture's frames are timed "
+        "by %s: the offsets may not hold here; measure them on this capture (jcor sync "
+        "CAPTURE --rig RIG -o OUT.toml)",
+        measured.replace("-", " "),
+        here.replace("-", " "),
+    )
+
+
 def camera_times(capture: Capture, rig: Rig, rate_hz: float) -> np.ndarray | None:
     """(C, T) exposure instants, s, of every camera's frames on the first camera's clock
     (:func:`capture_times` plus the rig's time offsets), or None when every camera exposes at
     the same instants (nothing to resample)."""
+    check_time_base(capture, rig)
     offsets = np.array([rig.time_offset_s(n) for n in capture.names])
     times = capture_times(capture, rate_hz) + offsets[:, None]
     same = np.abs(times - times[:1]) <= SAME_INSTANT_S

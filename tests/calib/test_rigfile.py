@@ -237,12 +237,14 @@ def test_time_offsets_round_trip(tmp_path, rng, suffix):
         frame_rate_hz=119.88,
         time_offset_s={"cam0": 0.0, "cam1": 0.4 / 119.88, "cam2": -1.3 / 119.88},
         time_offset_sd_s={"cam1": 1.5e-4, "cam2": 2.25e-4},
+        time_base="timestamps",
     )
     rig = replace(rig, metadata=meta)
     back = read_rig(write_rig(tmp_path / f"rig{suffix}", rig))
     assert back.metadata.frame_rate_hz == 119.88
     assert back.metadata.time_offset_s == meta.time_offset_s
     assert back.metadata.time_offset_sd_s == meta.time_offset_sd_s
+    assert back.metadata.time_base == "timestamps"
     assert back.time_offset_s("cam2") == -1.3 / 119.88 and not back.synchronised
     assert back.metadata.extra == rig.metadata.extra
 
@@ -257,6 +259,7 @@ def test_time_offsets_round_trip(tmp_path, rng, suffix):
         ("frame_rate_hz = 120.0\n[metadata.time_offset_s]\nB = true", "expected a number"),
         ("[metadata.time_offset_s]\nB = 0.01", "need the frame rate"),
         ("frame_rate_hz = 120.0\n[metadata.time_offset_sd_s]\nB = -0.01", "not negative"),
+        ('time_base = "wall clock"', "time_base: 'wall clock' is not one of frame-numbers"),
     ],
 )
 def test_bad_time_offsets_name_the_key(tmp_path, meta, match):

@@ -50,7 +50,7 @@ def test_sync_measures_the_offsets_and_writes_them_into_the_rig(unsynced, capsys
     np.testing.assert_allclose(offsets, OFFSETS, atol=0.05)  # the target: 0.05 frame
     sd = np.array([got.metadata.time_offset_sd_s[n] * RATE for n in got.names])
     assert sd[0] == 0 and np.all((sd[1:] > 0) & (sd[1:] < 0.05))
-    assert got.metadata.frame_rate_hz == RATE
+    assert got.metadata.frame_rate_hz == RATE and got.metadata.time_base == "frame-numbers"
     for a, b in zip(rig.cameras, got.cameras, strict=True):  # nothing else changed
         np.testing.assert_array_equal(a.K, b.K)
         np.testing.assert_array_equal(a.cam_from_world.rotation, b.cam_from_world.rotation)

@@ -126,3 +126,17 @@ def test_own_clock_times_keep_their_spacing_on_the_frame_numbers():
     np.testing.assert_allclose(got[1], uneven)  # uneven: its own spacing, from frame 0
     ref = np.array([[np.nan, 1.0, 2.0, 3.0, np.nan]])
     np.testing.assert_allclose(reference_instants(ref), [0.0, 1.0, 2.0, 3.0, 4.0])
+
+
+def test_offsets_measured_against_another_time_base_are_questioned(unsynced, caplog):
+    frames = {n: [np.zeros((4, 4), np.uint8)] * 5 for n in unsynced.names}
+    stamped = Capture.from_arrays(
+        frames, times={n: 100.0 + np.arange(5) / RATE for n in unsynced.names}, clock="common"
+    )
+    numbered = Capture.from_arrays(frames)
+    on_numbers = replace(unsynced, metadata=replace(unsynced.metadata, time_base="frame-numbers"))
+    camera_times(numbered, on_numbers, RATE)
+    assert "measured against" not in caplog.text
+    camera_times(stamped, on_numbers, RATE)
+    assert "measured against frame numbers, but this capture's frames are timed by " in caplog.text
+    assert "timestamps" in caplog.text and "jcor sync" in caplog.text
