@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -27,6 +27,7 @@ from recon.label import LabelError, Labelling, label_tracks
 from recon.markerset import MarkerSet, default_markerset, read_markerset
 from recon.match import FramePoints, match_frames
 from recon.options import ReconOptions
+from recon.rig_health import camera_residuals_px, rig_health_warnings
 from recon.summary import ReconSummary, camera_blob_problems, summarise
 from recon.timing import (
     camera_times,
@@ -226,6 +227,7 @@ def reconstruct(
     log.info("reconstructing %d frames from cameras %s", cap.n_frames, ", ".join(cap.names))
     T, C = cap.n_frames, len(cams)
     frames: list[FramePoints] = []
+    undistorted: list[list[np.ndarray]] = []  # per frame, per camera: what frames index
     empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
     bar = tqdm(
         total=T, desc="triangulate", unit="frame", disable=not opt.progress, leave=False, position=1
@@ -242,6 +244,7 @@ def reconstruct(
                 allc = [p[0] for p in per[c] if len(p[0])]
                 und = cam.undistort(np.concatenate(allc)) if allc else np.zeros((0, 2))
                 xy.append(np.split(und, np.cumsum(lens)[:-1]))
+            undistorted.extend([xy[c][i] for c in range(C)] for i in range(len(ks)))
             frames.extend(
                 match_frames(
                     geo,
@@ -302,6 +305,10 @@ def reconstruct(
         )
     for cause in causes:
         log.warning("%s", cause)
+    health = camera_residuals_px(frames, undistorted, cams)
+    undistorted.clear()  # the normalised blobs are not needed past here
+    for warning in rig_health_warnings(cap.names, health, rig.metadata.camera_rms_px):
+        log.warning("%s", warning)
     track_opt = opt.track or TrackOptions(gate_mm=_gate_from_markerset(ms))
     tracks = link_tracks(frames, track_opt)
     try:
@@ -347,6 +354,13 @@ def reconstruct(
     spline_filled = traj.filled & ~rigid_filled
     summary = summarise(
         cap, ms, measured, traj, lab, frames, n_blobs, skipped, rigid_filled, spline_filled
+    )
+    summary = replace(
+        summary,
+        camera_residual_px={n: h.rms_px for n, h in zip(cap.names, health, strict=True)},
+        camera_calibration_px={
+            n: rig.metadata.camera_rms_px[n] for n in cap.names if n in rig.metadata.camera_rms_px
+        },
     )
     log.debug("reconstruction summary:\n%s", summary.format())
     return ReconResult(traj, measured, lab.n_views, summary, tuple(frames), tracks, lab)

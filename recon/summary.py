@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -54,6 +54,9 @@ class ReconSummary:
     skipped: tuple[SkippedFrame, ...]
     partial_points: int = 0  # samples left out as partly hidden markers (see recon.label)
     refuted_points: int = 0  # finger samples whose distances broke the learned finger geometry
+    # per camera: reprojection RMS over points seen by 3+ cameras, and the calibration's
+    camera_residual_px: Mapping[str, float] = field(default_factory=dict)
+    camera_calibration_px: Mapping[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -98,6 +101,15 @@ class ReconSummary:
             )
         if self.never_found:
             lines.append(f"never found: {', '.join(self.never_found)}")
+        if self.camera_residual_px:
+            cal = self.camera_calibration_px
+            lines.append(
+                "camera residuals (px, points seen by 3+ cameras; at calibration): "
+                + ", ".join(
+                    f"{n} {v:.3f}" + (f" ({cal[n]:.3f})" if n in cal else "")
+                    for n, v in self.camera_residual_px.items()
+                )
+            )
         for camera, numbers in self.gaps().items():
             lines.append(
                 f"camera {camera}: no image of frame{'s' if len(numbers) > 1 else ''} "
