@@ -272,8 +272,14 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
     import numpy as np
 
     from calib.sync import calibrate_synchronised, plot_sync_curves, synchronise
-    from calib.timing import SAME_INSTANT_S, time_alignment
-    from recon.timing import capture_times, check_time_base, frame_rate_hz, time_base
+    from calib.timing import time_alignment
+    from recon.timing import (
+        at_other_instants,
+        capture_times,
+        check_time_base,
+        frame_rate_hz,
+        time_base,
+    )
 
     log = logging.getLogger("calib.cli")
     rig_rate = intrinsics.metadata.frame_rate_hz if intrinsics is not None else None
@@ -314,7 +320,7 @@ def _in_time(args: argparse.Namespace, calibrate, obs, capture, intrinsics):
     if intrinsics is not None:
         check_time_base(capture, intrinsics)
     times = base + given[:, None]
-    if np.all((np.abs(times - times[:1]) <= SAME_INSTANT_S) | ~np.isfinite(times)):
+    if not at_other_instants(times):
         return calibrate(obs)
     if args.every > 1:
         log.warning(

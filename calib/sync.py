@@ -345,10 +345,9 @@ def _pair_offset(pair: _Pair, i: int, j: int, names, rate: float, opt: SyncOptio
     uncertainty is not estimated (NaN)."""
     M = int(np.floor(opt.max_offset_frames))
     coarse = np.arange(-M, M + 1, dtype=float)
-    res = np.array([pair.residual(m / rate) for m in coarse], dtype=object)
-    r = np.array([v[0] for v in res], dtype=float)
-    n = np.array([v[1] for v in res])
-    r = np.where(n >= opt.min_points, r, np.nan)
+    r = np.array(
+        [res if n >= opt.min_points else np.nan for res, n in map(pair.residual, coarse / rate)]
+    )
     if not np.isfinite(r).any():
         return None, f"fewer than {opt.min_points} points seen by both at any offset"
     m0 = coarse[int(np.nanargmin(r))]

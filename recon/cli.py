@@ -12,7 +12,6 @@ import argparse
 
 def configure(parser: argparse.ArgumentParser) -> None:
     from jcor.options import add_option
-    from recon.detect import DetectOptions
     from recon.markerset import BUILTIN_SETS, DEFAULT_SET
     from recon.options import ReconOptions
 
@@ -84,18 +83,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "rigid_fill",
         help="do not fill hand markers from the other hand markers",
     )
-    add_option(
-        parser,
-        "--threshold",
-        DetectOptions,
-        "threshold",
-        type=float,
-        metavar="GREY",
-        help="blob threshold grey level (default: automatic per image)",
-    )
-    add_option(
-        parser, "--workers", ReconOptions, "workers", metavar="N", help="parallel detection workers"
-    )
+    add_detection_arguments(parser)
     parser.add_argument(
         "--labels",
         default=None,
@@ -111,6 +99,26 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="write output even when some markers are never found",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def add_detection_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--threshold`` and ``--workers``, the blob detection of every command that detects."""
+    from jcor.options import add_option
+    from recon.detect import DetectOptions
+    from recon.options import ReconOptions
+
+    add_option(
+        parser,
+        "--threshold",
+        DetectOptions,
+        "threshold",
+        type=float,
+        metavar="GREY",
+        help="blob threshold grey level (default: automatic per image)",
+    )
+    add_option(
+        parser, "--workers", ReconOptions, "workers", metavar="N", help="parallel detection workers"
+    )
 
 
 def add_timestamps_argument(parser: argparse.ArgumentParser) -> None:

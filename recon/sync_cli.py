@@ -18,8 +18,7 @@ import argparse
 def configure(parser: argparse.ArgumentParser) -> None:
     from calib.sync import SyncOptions
     from jcor.options import add_option
-    from recon.cli import add_timestamps_argument
-    from recon.detect import DetectOptions
+    from recon.cli import add_detection_arguments, add_timestamps_argument
     from recon.options import ReconOptions
 
     parser.add_argument(
@@ -74,18 +73,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="PX",
         help="largest move of a blob between consecutive frames, px (links blobs into tracks)",
     )
-    add_option(
-        parser,
-        "--threshold",
-        DetectOptions,
-        "threshold",
-        type=float,
-        metavar="GREY",
-        help="blob threshold grey level (default: automatic per image)",
-    )
-    add_option(
-        parser, "--workers", ReconOptions, "workers", metavar="N", help="parallel detection workers"
-    )
+    add_detection_arguments(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 

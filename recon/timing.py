@@ -26,6 +26,7 @@ from recon.frames import Capture
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "at_other_instants",
     "blob_tracks",
     "camera_times",
     "capture_times",
@@ -146,10 +147,14 @@ def camera_times(capture: Capture, rig: Rig, rate_hz: float) -> np.ndarray | Non
     check_time_base(capture, rig)
     offsets = np.array([rig.time_offset_s(n) for n in capture.names])
     times = capture_times(capture, rate_hz) + offsets[:, None]
+    return times if at_other_instants(times) else None
+
+
+def at_other_instants(times: np.ndarray) -> bool:
+    """Whether the cameras' exposure instants (C, T) differ anywhere (frames without a time
+    aside): the one test of whether observations need resampling."""
     same = np.abs(times - times[:1]) <= SAME_INSTANT_S
-    if np.all(same | ~np.isfinite(times)):
-        return None
-    return times
+    return not bool(np.all(same | ~np.isfinite(times)))
 
 
 def reference_instants(times: np.ndarray) -> np.ndarray:
