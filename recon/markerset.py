@@ -11,7 +11,11 @@ A marker set is a TOML file::
     name = "RWRA"
     diameter_mm = 10.0
     position = [0.0, 0.0, 27.0]   # mm, in a hand frame (only relative positions matter)
-    segment = "hand"              # "hand" markers are rigid; others belong to a finger
+    segment = "hand"              # "hand" markers are fitted as one body by the labeller;
+                                  # others belong to a finger
+    rigid = false                 # optional, hand markers only: a knuckle marker that moves
+                                  # with its finger's flexion is not used by the rigid-body
+                                  # gap fill (default: true for hand markers)
 
     [chains]
     finger2 = ["MCP2", "PIP2", "DIP2", "TIP2"]   # knuckle (a hand marker) to tip
@@ -64,9 +68,13 @@ class MarkerSet:
         Approximate rest positions in a hand frame.
     diameters_mm : (M,) float
     segments : tuple of str, length M
-        ``"hand"`` for rigid hand markers, otherwise the finger's chain name.
+        ``"hand"`` for hand markers (the labeller fits them as one body), otherwise the
+        finger's chain name.
     chains : Mapping[str, tuple[str, ...]]
         Finger chains, knuckle (a hand marker) first, tip last.
+    rigid : tuple of bool, length M, or None
+        Markers that stay rigid with one another (the rigid-body gap fill uses only these);
+        only hand markers can be rigid. None: every hand marker.
     """
 
     name: str
@@ -76,6 +84,7 @@ class MarkerSet:
     diameters_mm: np.ndarray
     segments: tuple[str, ...]
     chains: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    rigid: tuple[bool, ...] | None = None
 
     def __post_init__(self) -> None:
         names = tuple(self.markers)
@@ -108,8 +117,23 @@ class MarkerSet:
                 f"marker set {self.name}: needs at least 3 markers with segment = 'hand' "
                 f"(rigid), has {n_hand}"
             )
+        if self.rigid is None:
+            rigid = tuple(s == HAND_SEGMENT for s in segs)
+        else:
+            rigid = tuple(bool(r) for r in self.rigid)
+            if len(rigid) != m:
+                raise ValueError(f"marker set {self.name}: need one rigid flag per marker")
+            loose = [
+                n for n, r, s in zip(names, rigid, segs, strict=True) if r and s != HAND_SEGMENT
+            ]
+            if loose:
+                raise ValueError(
+                    f"marker set {self.name}: only hand markers can be rigid, not "
+                    f"{', '.join(loose)} (segment is not 'hand')"
+                )
         for a in (pos, dia):
             a.setflags(write=False)
+        object.__setattr__(self, "rigid", rigid)
         object.__setattr__(self, "markers", names)
         object.__setattr__(self, "positions_mm", pos)
         object.__setattr__(self, "diameters_mm", dia)
@@ -146,12 +170,19 @@ class MarkerSet:
             diameters_mm=self.diameters_mm,
             segments=self.segments,
             chains={k: tuple(names.get(n, n) for n in v) for k, v in self.chains.items()},
+            rigid=self.rigid,
         )
 
     @property
     def hand_indices(self) -> np.ndarray:
-        """Indices of the rigid hand markers."""
+        """Indices of the hand markers (the labeller fits them as one body)."""
         return np.array([i for i, s in enumerate(self.segments) if s == HAND_SEGMENT])
+
+    @property
+    def rigid_indices(self) -> np.ndarray:
+        """Indices of the markers that stay rigid with one another (the rigid-body gap fill's
+        group): the hand markers not marked ``rigid = false``."""
+        return np.array([i for i, r in enumerate(self.rigid) if r], dtype=int)
 
     @property
     def chain_indices(self) -> dict[str, list[int]]:
@@ -175,7 +206,7 @@ def markerset_from_dict(data: Mapping, *, source: str = "<dict>") -> MarkerSet:
     rows = data.get("markers")
     if not rows:
         raise InputFileError(f"marker set {source}: no [[markers]] tables")
-    names, pos, dia, segs = [], [], [], []
+    names, pos, dia, segs, rigid = [], [], [], [], []
     for k, row in enumerate(rows):
         for key in ("name", "diameter_mm", "position"):
             if key not in row:
@@ -184,6 +215,13 @@ def markerset_from_dict(data: Mapping, *, source: str = "<dict>") -> MarkerSet:
         pos.append(row["position"])
         dia.append(row["diameter_mm"])
         segs.append(str(row.get("segment", HAND_SEGMENT)))
+        flag = row.get("rigid", segs[-1] == HAND_SEGMENT)
+        if not isinstance(flag, bool):
+            raise InputFileError(
+                f"marker set {source}: markers[{k}] ({names[-1]}): rigid must be true or false, "
+                f"got {flag!r}"
+            )
+        rigid.append(flag)
     try:
         return MarkerSet(
             name=str(head.get("name", Path(source).stem)),
@@ -193,6 +231,7 @@ def markerset_from_dict(data: Mapping, *, source: str = "<dict>") -> MarkerSet:
             diameters_mm=np.asarray(dia, dtype=np.float64),
             segments=tuple(segs),
             chains=dict(data.get("chains", {})),
+            rigid=tuple(rigid),
         )
     except ValueError as exc:
         raise InputFileError(f"marker set {source}: {exc}") from exc
