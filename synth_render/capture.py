@@ -78,9 +78,18 @@ def write_png(path: Path, image: np.ndarray) -> None:
 
 
 def render_frames(
-    rig, bodies, scene: Scene, folder: Path, rng: np.random.Generator, *, progress: bool = False
+    rig,
+    bodies,
+    scene: Scene,
+    folder: Path,
+    rng: np.random.Generator,
+    *,
+    progress: bool = False,
+    glints=(),
 ) -> int:
-    """Render every frame of ``bodies`` through ``rig`` into ``folder/<camera>/NNNNNN.png``."""
+    """Render every frame of ``bodies`` through ``rig`` into ``folder/<camera>/NNNNNN.png``,
+    with ``glints`` (:class:`synth_render.defects.Glint`) drawn over each frame."""
+    from synth_render.defects import add_glints
     from synth_render.render import RigRenderer
     from synth_render.sensor import expose
 
@@ -91,25 +100,28 @@ def render_frames(
 
             frames = tqdm(frames, desc=folder.name, unit="frame")
         for t in frames:
-            for cam, img in zip(rig.cameras, renderer.render_frame(t), strict=True):
+            images = add_glints(renderer.render_frame(t), glints)
+            for cam, img in zip(rig.cameras, images, strict=True):
                 write_png(folder / cam.name / f"{t:06d}.png", expose(img, scene.sensor, rng))
         return renderer.n_frames
 
 
-def _visibility(scene: Scene, rig, motion, tr) -> np.ndarray:
-    """``(T, C, M)`` the trial's visibility truth, each camera at its own instants."""
+def _visibility(scene: Scene, rig, motion, tr, hidden, spheres) -> np.ndarray:
+    """``(T, C, M)`` the trial's visibility truth, each camera at its own instants, with the
+    ``hidden`` ``(T, M)`` samples unseen and the stray ``spheres`` occluding."""
     from calib.rig import Rig
     from synth_render.shutter import exposure_frames
     from synth_render.visibility import marker_visibility
 
     skin = scene.hand.skin
+    kw = {"skin": skin, "hidden": hidden, "spheres": spheres}
     if scene.rig.synchronised:
-        return marker_visibility(rig, tr, motion.body, skin=skin)
+        return marker_visibility(rig, tr, motion.body, **kw)
     frames = exposure_frames(tr.n_frames, scene.rig.offsets_frames())  # the exposures' middles
     out = np.zeros((tr.n_frames, len(rig), len(tr.marker_names)), bool)
     for c, cam in enumerate(rig.cameras):
         seen = motion.truth_at(frames[c, :, 0] / scene.motion.rate_hz)
-        out[:, c] = marker_visibility(Rig(cameras=(cam,)), seen, motion.body, skin=skin)[:, 0]
+        out[:, c] = marker_visibility(Rig(cameras=(cam,)), seen, motion.body, **kw)[:, 0]
     return out
 
 
@@ -271,6 +283,9 @@ def render_capture(
     if scene.captures.trial:
         from recon.formats import write_trajectory
         from recon.trajectory import Trajectory
+        from synth_render.defects import hide_bodies
+
+        stray = scene.stray
 
         def hand_bodies(truth):
             return trial_bodies(
@@ -280,13 +295,24 @@ def render_capture(
                 subdivisions=opts.sphere_subdivisions,
                 marker_level=opts.marker_level,
                 skin_level=opts.skin_level,
-            )
+            ) + stray.bodies(centre, truth.n_frames, opts.sphere_subdivisions, opts.marker_level)
 
         rate = scene.motion.rate_hz
+        hidden = scene.occlusion.mask(tr.marker_names, tr.n_frames)
         bodies = seen_by_cameras(
             hand_bodies, camera_frames(scene, tr.n_frames), lambda f: motion.truth_at(f / rate)
         )
-        n = render_frames(rig, bodies, scene, root / "trial", streams["sensor"], progress=progress)
+        bodies = hide_bodies(bodies, tr.marker_names, hidden)
+        n = render_frames(
+            rig,
+            bodies,
+            scene,
+            root / "trial",
+            streams["sensor"],
+            progress=progress,
+            glints=stray.glints,
+        )
+        stray_world = stray.world_positions(centre)
         paths["trial"] = root / "trial"
         traj = Trajectory(markers=tr.marker_names, positions=tr.markers_world, rate_hz=tr.rate_hz)
         paths["markers_c3d"] = write_trajectory(root / "truth" / "markers.c3d", traj)
@@ -324,7 +350,26 @@ def render_capture(
             "visible": {
                 "axes": ["frame", "camera", "marker"],
                 "rule": "centre ray from the camera misses other markers, skin and palm",
-                "values": _visibility(scene, rig, motion, tr).astype(int).tolist(),
+                "values": _visibility(
+                    scene, rig, motion, tr, hidden, (stray_world, stray.diameter_mm / 2)
+                )
+                .astype(int)
+                .tolist(),
+            },
+            "hidden": {
+                "axes": ["frame", "marker"],
+                "rule": "[occlusion] hide: the marker is not rendered in these frames, in any "
+                "camera; its samples there have no measurement to reconstruct from",
+                "spans": [dataclasses.asdict(h) for h in scene.occlusion.hide],
+                "n_samples": int(hidden.sum()),
+                "values": hidden.astype(int).tolist(),
+            },
+            "stray": {
+                "rule": "static reflective spheres rendered like markers in every frame of the "
+                "trial, and glints: bright discs at fixed pixels of one camera's images",
+                "positions_world_mm": _lists(stray_world),
+                "diameter_mm": stray.diameter_mm,
+                "glints": [dataclasses.asdict(g) for g in stray.glints],
             },
         }
     board_spec = scene.board

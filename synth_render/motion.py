@@ -58,6 +58,11 @@ class FlexionMotion:
         Hyperextension reached after each cycle's return (0 = none), deg, ≥ 0.
     amplitude_jitter : float
         Relative random variation of each cycle's flexion amplitude (0 = identical cycles).
+    fast_cycles : int
+        Cycles that follow the ``cycles`` ones at the quicker pace ``fast_cycle_s`` (0 = none):
+        fast flexion for part of the trial, e.g. four cycles in two seconds.
+    fast_cycle_s : float
+        Duration of one fast cycle, s. The lag stays a fraction of the cycle it is in.
     """
 
     rate_hz: float = 120.0
@@ -68,9 +73,11 @@ class FlexionMotion:
     lag: tuple[float, float, float] = (0.08, 0.04, 0.0)
     hyperextension_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     amplitude_jitter: float = 0.05
+    fast_cycles: int = 0
+    fast_cycle_s: float = 0.5
 
     def __post_init__(self) -> None:
-        for key in ("rate_hz", "cycle_s"):
+        for key in ("rate_hz", "cycle_s", "fast_cycle_s"):
             v = float(getattr(self, key))
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{key}: must be > 0, got {getattr(self, key)}")
@@ -78,6 +85,9 @@ class FlexionMotion:
         if int(self.cycles) != self.cycles or self.cycles < 1:
             raise ValueError(f"cycles: must be a whole number ≥ 1, got {self.cycles}")
         object.__setattr__(self, "cycles", int(self.cycles))
+        if int(self.fast_cycles) != self.fast_cycles or self.fast_cycles < 0:
+            raise ValueError(f"fast_cycles: must be a whole number ≥ 0, got {self.fast_cycles}")
+        object.__setattr__(self, "fast_cycles", int(self.fast_cycles))
         object.__setattr__(self, "extension_deg", _vec3("extension_deg", self.extension_deg))
         object.__setattr__(self, "flexion_deg", _vec3("flexion_deg", self.flexion_deg))
         object.__setattr__(self, "lag", _vec3("lag", self.lag, nonneg=True))
@@ -95,8 +105,32 @@ class FlexionMotion:
             raise ValueError(f"amplitude_jitter: must be in [0, 0.5), got {self.amplitude_jitter}")
 
     @property
+    def n_cycles(self) -> int:
+        """All cycles: the ``cycles`` ones, then the fast ones."""
+        return self.cycles + self.fast_cycles
+
+    @property
+    def duration_s(self) -> float:
+        return self.cycles * self.cycle_s + self.fast_cycles * self.fast_cycle_s
+
+    @property
     def n_frames(self) -> int:
-        return round(self.cycles * self.cycle_s * self.rate_hz)
+        return round(self.duration_s * self.rate_hz)
+
+    def cycle_phase(self, times_s: np.ndarray) -> np.ndarray:
+        """The motion's phase at ``times_s`` ``(T,)``: cycle k runs from phase k to k + 1.
+
+        Without fast cycles this is ``t / cycle_s``. With them, the phase grows at
+        ``1 / cycle_s`` until the end of the ``cycles`` cycles and at ``1 / fast_cycle_s``
+        after (also after the last cycle); before 0 at ``1 / cycle_s``.
+        """
+        t = np.asarray(times_s, dtype=float)
+        if self.fast_cycles == 0:
+            return t / self.cycle_s
+        switch = self.cycles * self.cycle_s
+        return np.where(
+            t < switch, t / self.cycle_s, self.cycles + (t - switch) / self.fast_cycle_s
+        )
 
     def times_s(self) -> np.ndarray:
         """(T,) frame times, s."""
@@ -109,7 +143,7 @@ class FlexionMotion:
 
     def path(self, rng: np.random.Generator) -> FlexionPath:
         """The motion with its random cycle jitter drawn from ``rng``, as a function of time."""
-        jitter = 1.0 + self.amplitude_jitter * rng.uniform(-1, 1, size=(self.cycles + 1, 3))
+        jitter = 1.0 + self.amplitude_jitter * rng.uniform(-1, 1, size=(self.n_cycles + 1, 3))
         jitter[0] = np.minimum(jitter[0], 1.0)
         return FlexionPath(motion=self, jitter=jitter)
 
@@ -125,7 +159,7 @@ class FlexionPath:
     Attributes
     ----------
     motion : FlexionMotion
-    jitter : (cycles + 1, 3) float
+    jitter : (cycles + fast_cycles + 1, 3) float
         Amplitude factor of each cycle and joint (row 0: before the first cycle, ≤ 1).
     """
 
@@ -143,9 +177,10 @@ class FlexionPath:
         amp = np.array(m.flexion_deg) - ext
         hyper = np.array(m.hyperextension_deg)
         out = np.empty((t.size, 3))
+        base_phase = m.cycle_phase(t)
         for j in range(3):
-            phase = t / m.cycle_s - m.lag[j]
-            cycle = np.clip(np.floor(phase).astype(int), -1, m.cycles - 1)
+            phase = base_phase - m.lag[j]
+            cycle = np.clip(np.floor(phase).astype(int), -1, m.n_cycles - 1)
             frac = phase - np.floor(phase)
             if hyper[j] > 0:
                 # 80 % of the cycle flexes, 20 % passes through hyperextension.

@@ -136,6 +136,8 @@ class Body:
         Texture coordinates for ``texture``.
     texture : (h, w) uint8 or None
         Grey texture image.
+    hidden : (T,) bool or None
+        Frames in which the body is not drawn, in any camera (None: drawn in every frame).
     """
 
     name: str
@@ -145,6 +147,7 @@ class Body:
     poses: np.ndarray
     uv: np.ndarray | None = None
     texture: np.ndarray | None = None
+    hidden: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         P = np.asarray(self.poses)
@@ -153,6 +156,17 @@ class Body:
                 f"poses of {self.name!r}: expected shape (T, 4, 4), (C, T, 4, 4) or "
                 f"(C, T, S, 4, 4), got {P.shape}"
             )
+        if self.hidden is not None:
+            h = np.asarray(self.hidden)
+            if h.dtype != bool or h.shape != (self.n_frames,):
+                raise ValueError(
+                    f"hidden of {self.name!r}: expected a bool array of shape "
+                    f"({self.n_frames},), got {h.dtype} {h.shape}"
+                )
+
+    def drawn(self, frame: int) -> bool:
+        """Whether the body is drawn in ``frame``."""
+        return self.hidden is None or not bool(self.hidden[frame])
 
     @property
     def n_frames(self) -> int:
@@ -405,6 +419,7 @@ class RigRenderer:
         """Camera c's ``(H, W)`` float32 image of the bodies at their poses of frame t."""
         for body, node in zip(self.bodies, self._nodes, strict=True):
             self._scene.set_pose(node, body.pose(c, t, sample))
+            node.mesh.is_visible = body.drawn(t)
         corners = self._world_corners(t, c, sample)
         view, node = self.views[c], self._cam_nodes[c]
         roi = self._roi(c, corners) if self.options.crop else None
@@ -414,10 +429,11 @@ class RigRenderer:
     def _world_corners(self, t: int, c: int = 0, sample: int = 0) -> np.ndarray:
         """The corners of every body's bounding box that camera c sees in frame t, world mm,
         ``(8·B, 3)``."""
-        if not self.bodies:
+        drawn = [k for k, b in enumerate(self.bodies) if b.drawn(t)]
+        if not drawn:
             return np.zeros((0, 3))
-        P = np.stack([b.pose(c, t, sample) for b in self.bodies])  # (B, 4, 4)
-        pts = np.einsum("bij,bkj->bki", P[:, :3, :3], self._corners) + P[:, None, :3, 3]
+        P = np.stack([self.bodies[k].pose(c, t, sample) for k in drawn])  # (B, 4, 4)
+        pts = np.einsum("bij,bkj->bki", P[:, :3, :3], self._corners[drawn]) + P[:, None, :3, 3]
         return pts.reshape(-1, 3)
 
     def _roi(self, c: int, corners: np.ndarray) -> tuple[int, int, int, int] | None:

@@ -22,6 +22,9 @@ key. Sections::
     [board]     cols, rows, square_mm, marker_mm, dictionary, px_per_square, border_mm,
                 white_level, black_level, max_tilt_deg, volume_mm, floor_below_mm
     [wand]      positions_mm, marker_diameter_mm, volume_mm, max_pitch_deg
+    [occlusion] hide = [{marker, start, frames}, ...]    (synth_render.defects.OcclusionSpec)
+    [stray]     positions_mm, diameter_mm,
+                glints = [{camera, x_px, y_px, radius_px, level}, ...]   (defects.StraySpec)
 
 In a capture (:func:`synth_render.capture.render_capture`) the static board, whose frame is
 the world frame, lies on the floor ``board.floor_below_mm`` below the centre of the capture
@@ -48,6 +51,7 @@ from jcor.errors import InputFileError
 from jcor.fileio import read_toml
 from jcor.names import builtin_file, is_file_spec
 from jcor.options import at_least, check_ranges
+from synth_render.defects import OcclusionSpec, StraySpec
 from synth_render.finger import TABLE1_D_MM, TABLE1_L_MM, FingerGeometry
 from synth_render.hand import HandBody, HandModel, scaled_hand
 from synth_render.motion import FlexionMotion, RigidMotion
@@ -143,6 +147,8 @@ class Scene:
     captures: CaptureSpec = field(default_factory=CaptureSpec)
     board: BoardSpec = field(default_factory=BoardSpec)
     wand: WandSpec = field(default_factory=WandSpec)
+    occlusion: OcclusionSpec = field(default_factory=OcclusionSpec)
+    stray: StraySpec = field(default_factory=StraySpec)
 
     def in_sync(self) -> Scene:
         """The same scene with every camera exposing at the first camera's instants
@@ -163,6 +169,8 @@ class Scene:
                 f"[sensor] exposure_s: {self.sensor.exposure_s:g} s is longer than a frame at "
                 f"[motion] rate_hz = {rate:g} ({1.0 / rate:g} s); give at most that"
             )
+        self.occlusion.check(self.hand.body().marker_names, self.motion.n_frames)
+        self.stray.check(self.rig.n_cameras, self.rig.width_px, self.rig.height_px)
 
 
 SECTIONS = {
@@ -175,6 +183,8 @@ SECTIONS = {
     "captures": CaptureSpec,
     "board": BoardSpec,
     "wand": WandSpec,
+    "occlusion": OcclusionSpec,
+    "stray": StraySpec,
 }
 
 
@@ -202,8 +212,26 @@ def _finite_number(value) -> bool:
         return False
 
 
-def _type_error(key: str, value, default) -> str | None:
-    """Why ``value`` cannot stand where ``default`` stands (None if it can)."""
+def _shown(value) -> str:
+    shown = repr(value)
+    return shown if len(shown) <= 40 else f"{shown[:30]}… ({len(shown)} characters)"
+
+
+def _type_error(key: str, value, default, metadata=None) -> str | None:
+    """Why ``value`` cannot stand where ``default`` stands (None if it can); a field whose
+    metadata has ``rows`` takes a list of lists of that many numbers."""
+    rows = (metadata or {}).get("rows")
+    if rows is not None:
+        ok = isinstance(value, list) and all(
+            isinstance(r, list) and len(r) == rows and all(_finite_number(v) for v in r)
+            for r in value
+        )
+        want = (
+            "a list of [x, y, z] lists of finite numbers"
+            if rows == 3
+            else f"a list of lists of {rows} finite numbers"
+        )
+        return None if ok else f"{key}: expected {want}, got {_shown(value)}"
     if isinstance(default, bool):
         ok, want = isinstance(value, bool), "true or false"
     elif isinstance(default, int | float):
@@ -215,9 +243,34 @@ def _type_error(key: str, value, default) -> str | None:
         want = "a list of numbers, each finite"
     else:
         return None
-    shown = repr(value)
-    shown = shown if len(shown) <= 40 else f"{shown[:30]}… ({len(shown)} characters)"
-    return None if ok else f"{key}: expected {want}, got {shown}"
+    return None if ok else f"{key}: expected {want}, got {_shown(value)}"
+
+
+def _items(key: str, value, cls) -> tuple:
+    """A list of TOML tables as a tuple of ``cls`` (each table's keys checked); raises
+    ValueError naming the key, the item and its key."""
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        names = ", ".join(f.name for f in dataclasses.fields(cls))
+        raise ValueError(f"{key}: expected a list of tables {{{names}}}, got {_shown(value)}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    out = []
+    for k, item in enumerate(value):
+        for name, v in item.items():
+            if name not in fields:
+                raise ValueError(
+                    f"{key}[{k}]: unknown key {name!r}; known keys: {', '.join(fields)}"
+                )
+            why = _type_error(name, v, _default(fields[name]))
+            if why:
+                raise ValueError(f"{key}[{k}]: {why}")
+        missing = [n for n, f in fields.items() if n not in item and "required" in f.metadata]
+        if missing:
+            raise ValueError(f"{key}[{k}]: missing key {missing[0]!r}")
+        try:
+            out.append(cls(**item))
+        except (ValueError, TypeError, OverflowError) as exc:
+            raise ValueError(f"{key}[{k}]: {exc}") from None
+    return tuple(out)
 
 
 def scene_from_dict(doc: dict, *, source: str = "<scene>") -> Scene:
@@ -238,16 +291,25 @@ def scene_from_dict(doc: dict, *, source: str = "<scene>") -> Scene:
         if not isinstance(value, dict):
             raise InputFileError(f"{source}: {key} must be a table [{key}]")
         fields = {f.name: f for f in dataclasses.fields(cls)}
+        values = {}
         for k, v in value.items():
             if k not in fields:
                 raise InputFileError(
                     f"{source}: [{key}] unknown key {k!r}; known keys: {', '.join(fields)}"
                 )
-            why = _type_error(k, v, _default(fields[k]))
+            items = fields[k].metadata.get("items")
+            if items is not None:
+                try:
+                    values[k] = _items(k, v, items)
+                except ValueError as exc:
+                    raise InputFileError(f"{source}: [{key}] {exc}") from None
+                continue
+            why = _type_error(k, v, _default(fields[k]), fields[k].metadata)
             if why:
                 raise InputFileError(f"{source}: [{key}] {why}")
+            values[k] = _tupled(v)
         try:
-            kwargs[key] = cls(**{k: _tupled(v) for k, v in value.items()})
+            kwargs[key] = cls(**values)
         except (ValueError, TypeError, OverflowError) as exc:  # OverflowError: int(inf)
             raise InputFileError(f"{source}: [{key}] {exc}") from None
     try:
@@ -294,6 +356,8 @@ def _plain(value):
         return value.item()
     if hasattr(value, "value") and isinstance(value.value, str):  # StrEnum
         return value.value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):  # a table in a list
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
     return value
 
 

@@ -60,7 +60,15 @@ def _segment_hits_box(p0, p1, half) -> np.ndarray:
     return t_in <= t_out
 
 
-def marker_visibility(rig: Rig, truth: TrialTruth, body: HandBody, *, skin: bool) -> np.ndarray:
+def marker_visibility(
+    rig: Rig,
+    truth: TrialTruth,
+    body: HandBody,
+    *,
+    skin: bool,
+    hidden: np.ndarray | None = None,
+    spheres: tuple[np.ndarray, float] | None = None,
+) -> np.ndarray:
     """``(T, C, M)`` bool: marker m's centre is seen by camera c in frame t (module docstring).
 
     Parameters
@@ -71,6 +79,11 @@ def marker_visibility(rig: Rig, truth: TrialTruth, body: HandBody, *, skin: bool
         The hand that made ``truth`` (marker radii, skin geometry).
     skin : bool
         Whether the skin was rendered (otherwise only markers occlude markers).
+    hidden : (T, M) bool, optional
+        Samples not rendered at all (``[occlusion]``): not visible, and occluding nothing.
+    spheres : ((K, 3) float, float), optional
+        Static spheres (``[stray]``): their world centres, mm, and their radius; they
+        occlude markers behind them.
     """
     X = truth.markers_world  # (T, M, 3)
     T, M, _ = X.shape
@@ -81,6 +94,9 @@ def marker_visibility(rig: Rig, truth: TrialTruth, body: HandBody, *, skin: bool
         for start, end, r in body.skin_capsules(truth.angles_deg):
             capsules.append((to_world(start, R, t), to_world(end, R, t), r))
         box_c, box_half = body.palm_box()
+    drawn = np.ones((T, M), bool) if hidden is None else ~np.asarray(hidden, dtype=bool)
+    if drawn.shape != (T, M):
+        raise ValueError(f"hidden: expected shape {(T, M)}, got {drawn.shape}")
     out = np.zeros((T, len(rig), M), bool)
     for c, cam in enumerate(rig.cameras):
         w, h = cam.size
@@ -96,12 +112,16 @@ def marker_visibility(rig: Rig, truth: TrialTruth, body: HandBody, *, skin: bool
         ray = X - o
         dist = np.linalg.norm(ray, axis=-1, keepdims=True)
         front = X - radii[None, :, None] * ray / dist  # near surface point of each marker
-        seen = inside.copy()
+        seen = inside & drawn
         for k in range(M):  # other markers
             dk = _point_segment_distance(X[:, k : k + 1], o, front)  # (T, M)
-            hit = dk < radii[k]
+            hit = (dk < radii[k]) & drawn[:, k : k + 1]
             hit[:, k] = False
             seen &= ~hit
+        if spheres is not None:
+            centres, radius = spheres
+            for s in np.asarray(centres, dtype=float).reshape(-1, 3):
+                seen &= ~(_point_segment_distance(np.broadcast_to(s, X.shape), o, front) < radius)
         for a, b, r in capsules:
             dc = _segment_segment_distance(o, front, a[:, None], b[:, None])
             seen &= ~(dc < r)
