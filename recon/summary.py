@@ -23,7 +23,8 @@ class MarkerSummary:
     ``measured`` is a fraction of all frames, the fills and ``missing`` are frame counts. The
     residuals are over the measured samples: the RMS reprojection error in px (what a
     calibration's RMS compares with) and the RMS distance from the cameras' rays in mm (the
-    trajectory's ``residuals``, as C3D files store them).
+    trajectory's ``residuals``, as C3D files store them). ``diameter_mm`` is the marker's
+    diameter as the labeller learned it from the capture (NaN when not known).
     """
 
     name: str
@@ -36,11 +37,16 @@ class MarkerSummary:
     residual_mean_mm: float
     residual_max_mm: float
     views_mean: float
+    diameter_mm: float = float("nan")
 
 
 @dataclass(frozen=True)
 class ReconSummary:
-    """What happened to every frame, camera and marker."""
+    """What happened to every frame, camera and marker.
+
+    ``never_found`` lists, in marker set order, every marker without a measured sample (0 %
+    measured), and ``never_found_reasons`` says why for each.
+    """
 
     n_frames: int
     cameras: tuple[str, ...]
@@ -57,6 +63,7 @@ class ReconSummary:
     # per camera: reprojection RMS over points seen by 3+ cameras, and the calibration's
     camera_residual_px: Mapping[str, float] = field(default_factory=dict)
     camera_calibration_px: Mapping[str, float] = field(default_factory=dict)
+    never_found_reasons: Mapping[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -91,16 +98,22 @@ class ReconSummary:
             f"and {self.refuted_points} implausible samples left as gaps; "
             f"{len(self.skipped)} skipped images",
             f"{'marker':<8} {'measured':>8} {'rigid':>6} {'spline':>6} {'missing':>7} "
-            f"{'mean px':>8} {'max px':>8} {'mean mm':>8} {'max mm':>8} {'views':>5}",
+            f"{'mean px':>8} {'max px':>8} {'mean mm':>8} {'max mm':>8} {'views':>5} "
+            f"{'diam mm':>7}",
         ]
         for m in self.markers:
             lines.append(
                 f"{m.name:<8} {100 * m.measured:7.1f}% {m.filled_rigid:6d} {m.filled_spline:6d} "
                 f"{m.missing:7d} {m.residual_mean_px:8.3f} {m.residual_max_px:8.3f} "
-                f"{m.residual_mean_mm:8.3f} {m.residual_max_mm:8.3f} {m.views_mean:5.2f}"
+                f"{m.residual_mean_mm:8.3f} {m.residual_max_mm:8.3f} {m.views_mean:5.2f} "
+                f"{m.diameter_mm:7.2f}"
             )
         if self.never_found:
-            lines.append(f"never found: {', '.join(self.never_found)}")
+            why = self.never_found_reasons
+            lines.append(
+                "never found: "
+                + ", ".join(f"{n} ({why[n]})" if n in why else n for n in self.never_found)
+            )
         if self.camera_residual_px:
             cal = self.camera_calibration_px
             lines.append(
@@ -146,6 +159,7 @@ def summarise(
     """
     T = cap.n_frames
     rows = []
+    diameters = lab.diameters_mm
     for m, name in enumerate(ms.markers):
         ok = measured.valid[:, m]
         res = lab.residual_px[ok, m]
@@ -162,8 +176,15 @@ def summarise(
                 views_mean=float(lab.n_views[ok, m].mean()) if ok.any() else 0.0,
                 residual_mean_mm=float(res_mm.mean()) if res_mm.size else float("nan"),
                 residual_max_mm=float(res_mm.max()) if res_mm.size else float("nan"),
+                diameter_mm=float(diameters[m]) if diameters is not None else float("nan"),
             )
         )
+    # A marker without a measured sample is never found, whatever left its samples out.
+    never = set(lab.never_found) | {r.name for r in rows if r.measured == 0}
+    reasons = dict(lab.never_found_reasons)
+    never_found = tuple(n for n in ms.markers if n in never)
+    for n in never_found:
+        reasons.setdefault(n, "no measured sample")
     return ReconSummary(
         n_frames=T,
         cameras=cap.names,
@@ -172,11 +193,12 @@ def summarise(
         points_per_frame_mean=float(np.mean([len(f) for f in frames])) if frames else 0.0,
         markers=tuple(rows),
         unlabelled_points=lab.unlabelled_points,
-        never_found=lab.never_found,
+        never_found=never_found,
         key_frame=lab.key_frame,
         skipped=tuple(skipped),
         partial_points=lab.partial_points,
         refuted_points=lab.refuted_points,
+        never_found_reasons=reasons,
     )
 
 

@@ -102,8 +102,8 @@ def assemble(
     trial: Trial, track_label: np.ndarray, ref_diameter: np.ndarray | None = None
 ) -> Assembled:
     """The labelled samples per frame and marker under ``track_label`` (K,), without partly
-    hidden markers (diameter below the ratio × ``ref_diameter`` (M,), default the marker
-    set's) and without frames where one marker has two tracks."""
+    hidden markers (diameter below the ratio × ``ref_diameter`` (M,), default the trial
+    marker set's) and without frames where one marker has two tracks."""
     tracks, frames, opt = trial.tracks, trial.frames, trial.options
     ref = trial.markerset.diameters_mm if ref_diameter is None else ref_diameter
     T, K, M = tracks.n_frames, tracks.n_tracks, trial.n_markers
@@ -148,17 +148,20 @@ def assemble(
 
 
 def reference_diameters(trial: Trial, out: Assembled) -> np.ndarray:
-    """(M,) mm: each marker's median estimated diameter over its samples seen by at least
-    ``reliable_min_views`` cameras (the blob-size estimate of a whole marker in this capture,
-    which lighting and thresholds bias a little), clipped to ``reference_diameter_range`` ×
-    the marker set's; the marker set's where there are fewer than ``min_reference_samples``."""
+    """(M,) mm: each marker's diameter in this capture, the ``reference_diameter_percentile``
+    of its estimated diameters over its samples seen by at least ``reliable_min_views``
+    cameras (a partly hidden blob only looks smaller, so the marker's diameter lies in the
+    upper part), clipped to ``reference_diameter_range`` × the trial marker set's diameter
+    (the size class's learned diameter in :func:`recon.label.label_tracks`); that diameter
+    itself where there are fewer than ``min_reference_samples`` samples."""
     opt = trial.options
     lo, hi = opt.reference_diameter_range
-    nominal = trial.markerset.diameters_mm
-    out_d = nominal.astype(float).copy()
-    for m in range(len(nominal)):
+    prior = trial.markerset.diameters_mm
+    out_d = prior.astype(float).copy()
+    for m in range(len(prior)):
         d = out.diameter[(out.views[:, m] >= opt.reliable_min_views), m]
         d = d[np.isfinite(d)]
         if len(d) >= opt.min_reference_samples:
-            out_d[m] = np.clip(np.median(d), lo * nominal[m], hi * nominal[m])
+            p = np.percentile(d, opt.reference_diameter_percentile)
+            out_d[m] = np.clip(p, lo * prior[m], hi * prior[m])
     return out_d

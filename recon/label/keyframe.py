@@ -53,7 +53,8 @@ def label_key_frame(trial: Trial, state: LabelState) -> LabelState:
     Raises
     ------
     LabelError
-        When no frame tried can be fitted.
+        When no frame tried can be fitted; it names the diameters when the trial's points
+        disagree with the declared ones (``LabelOptions.diameter_agreement``).
     """
     ms, opt = trial.markerset, trial.options
     M = len(ms)
@@ -70,11 +71,16 @@ def label_key_frame(trial: Trial, state: LabelState) -> LabelState:
             if n_lab == M:
                 break
     if best is None:
-        raise LabelError(
+        what = (
             f"marker set {ms.name}: could not fit its hand markers "
             f"({', '.join(ms.markers[i] for i in ms.hand_indices)}) to any "
-            f"of {min(len(order), opt.max_keyframe_attempts)} frames tried; check the "
-            "marker set (hand side, positions) or give a labelled first frame"
+            f"of {min(len(order), opt.max_keyframe_attempts)} frames tried"
+        )
+        sizes = trial.diameters.mismatch(ms, opt.diameter_agreement) if trial.diameters else ""
+        if sizes:
+            raise LabelError(f"{what}: {sizes}; correct diameter_mm in the marker set")
+        raise LabelError(
+            f"{what}; check the marker set (hand side, positions) or give a labelled first frame"
         )
     _, key, fl = best
     return adopt_frame(trial, state.replace(key_frame=key), key, fl)

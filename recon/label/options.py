@@ -82,12 +82,12 @@ class LabelOptions:
         assignments cost within this much of each other (in squared-σ units) is left for a
         later frame rather than guessed.
     min_diameter_ratio : float
-        A point whose estimated diameter is below this fraction of the smallest marker
-        diameter is a partly hidden marker (skin or another marker covers part of its disc,
-        which shifts the blob centroid by up to millimetres): it takes no label. A labelled
-        sample below this fraction of its marker's reference diameter over the trial is left
-        out (a gap the spline fills or the summary reports). 0 disables the check; points
-        without a diameter estimate are always kept.
+        A point whose estimated diameter is below this fraction of the smallest learned
+        marker diameter is a partly hidden marker (skin or another marker covers part of its
+        disc, which shifts the blob centroid by up to millimetres): it takes no label. A
+        labelled sample below this fraction of its marker's reference diameter over the
+        trial is left out (a gap the spline fills or the summary reports). 0 disables the
+        check; points without a diameter estimate are always kept.
     min_diameter_ratio_two_views : float
         The same for a point seen by two cameras only: its diameter is the mean of two
         blobs, so one half-hidden blob lowers it less, and two views cannot outvote a
@@ -97,12 +97,27 @@ class LabelOptions:
         the learned finger geometry) when at least this many cameras see it ...
     reliable_diameter_frac : float
         ... and, for the finger geometry, when its diameter is within this fraction of the
-        marker's nominal diameter (or unknown).
+        marker's reference diameter (or unknown).
+    diameter_prior_range : (float, float)
+        The marker set's diameters are a prior: before labelling, the diameter of each size
+        class (the markers of one declared diameter) is learned from the points seen by at
+        least ``reliable_min_views`` cameras, and kept within this range × the declared one
+        (see :mod:`recon.label.diameters`).
+    diameter_agreement : (float, float)
+        Learned/declared diameter ratios outside this range are named: in the error when no
+        frame can be fitted, and in a warning otherwise.
+    reference_diameter_percentile : float
+        A size class's, or a marker's, diameter is this percentile of its points' diameters
+        (a partly hidden blob only ever looks smaller, so a marker's diameter lies in the
+        upper part of its points').
     reference_diameter_range : (float, float)
-        A marker's reference diameter is its median diameter over its reliable samples,
-        clipped to this range × its nominal diameter ...
+        A marker's reference diameter is the ``reference_diameter_percentile`` of its
+        diameter over the points of its tracks seen by at least ``reliable_min_views``
+        cameras, clipped to this range × its size class's learned diameter ...
     min_reference_samples : int
-        ... when it has at least this many reliable samples (otherwise the nominal one).
+        ... when it has at least this many such points (otherwise its size class's learned
+        diameter); a size class is learned when the trial has this many such points per
+        class.
     range_percentiles : (float, float)
         The range of a distance between two markers of one finger is this pair of
         percentiles of the distance over the reliable frames (so a few wrong labels do not
@@ -158,6 +173,9 @@ class LabelOptions:
     min_diameter_ratio_two_views: float = 0.9
     reliable_min_views: int = 3
     reliable_diameter_frac: float = 0.1
+    diameter_prior_range: tuple[float, float] = (0.7, 1.4)
+    diameter_agreement: tuple[float, float] = (0.85, 1.15)
+    reference_diameter_percentile: float = 75.0
     reference_diameter_range: tuple[float, float] = (0.8, 1.2)
     min_reference_samples: int = 20
     range_percentiles: tuple[float, float] = (2.0, 98.0)
@@ -182,10 +200,17 @@ class LabelOptions:
             "trial_scale_range",
             "anchor_distance_slack",
             "reference_diameter_range",
+            "diameter_prior_range",
+            "diameter_agreement",
         ):
             lo, hi = getattr(self, name)
             if not 0 < lo <= 1 <= hi:
                 raise ValueError(f"{name}: need 0 < lo ≤ 1 ≤ hi, got {getattr(self, name)}")
+        if not 0 <= self.reference_diameter_percentile <= 100:
+            raise ValueError(
+                "reference_diameter_percentile: need 0 ≤ percentile ≤ 100, got "
+                f"{self.reference_diameter_percentile}"
+            )
         lo, hi = self.range_percentiles
         if not 0 <= lo <= hi <= 100:
             raise ValueError(

@@ -38,19 +38,22 @@ def partly_hidden(fp: FramePoints, diameter_mm, ratio: float) -> np.ndarray:
     return np.isfinite(d) & (d < ratio * np.asarray(diameter_mm, float))
 
 
-def chain_ranges(trial: Trial, out: Assembled) -> dict[tuple[int, int], tuple[float, float]]:
+def chain_ranges(
+    trial: Trial, out: Assembled, reference_mm: np.ndarray | None = None
+) -> dict[tuple[int, int], tuple[float, float]]:
     """(lo, hi) mm of each within-finger marker distance (a, b in chain order), over the
     frames where both markers and every marker between them on the finger are reliable (seen
     by ≥ ``reliable_min_views`` cameras, diameter within ``reliable_diameter_frac`` of the
-    marker's or unknown): the ``range_percentiles`` of the distance, so a few wrong labels do
-    not widen the range. Requiring the markers between leaves out the frames where wrong
-    labels occur (a tip whose middle markers are hidden). Pairs with fewer than
-    ``min_range_frames`` such frames get none."""
+    marker's ``reference_mm`` (M,), default the trial marker set's, or unknown): the
+    ``range_percentiles`` of the distance, so a few wrong labels do not widen the range.
+    Requiring the markers between leaves out the frames where wrong labels occur (a tip whose
+    middle markers are hidden). Pairs with fewer than ``min_range_frames`` such frames get
+    none."""
     opt, ms = trial.options, trial.markerset
     p_lo, p_hi = opt.range_percentiles
     ok = out.views >= opt.reliable_min_views
     d = out.diameter
-    dm = ms.diameters_mm[None]
+    dm = (ms.diameters_mm if reference_mm is None else np.asarray(reference_mm, float))[None]
     ok &= ~np.isfinite(d) | (np.abs(d - dm) <= opt.reliable_diameter_frac * dm)
     ok &= np.isfinite(out.positions[..., 0])
     ranges = {}

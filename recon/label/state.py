@@ -14,6 +14,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from recon.label.diameters import LearnedDiameters
 from recon.label.options import LabelOptions
 from recon.markerset import MarkerSet
 from recon.match import FramePoints
@@ -40,6 +41,10 @@ class Trial:
     options : LabelOptions
     small : tuple of (N_t,) bool
         Per frame, the points too small to take a label (partly hidden markers).
+    diameters : LearnedDiameters or None
+        The diameters learned from the trial's points; ``markerset`` then carries their
+        prior (:mod:`recon.label.diameters`) in place of the declared diameters. None: the
+        marker set's diameters as declared.
     """
 
     tracks: Tracks
@@ -47,6 +52,7 @@ class Trial:
     markerset: MarkerSet
     options: LabelOptions
     small: tuple[np.ndarray, ...]
+    diameters: LearnedDiameters | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "frames", tuple(self.frames))

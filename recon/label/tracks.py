@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from recon.label.assemble import assemble, reference_diameters
+from recon.label.diameters import learn_diameters
 from recon.label.keyframe import adopt_trial_template, label_key_frame, label_user_frame
 from recon.label.options import LabelOptions
 from recon.label.plausibility import (
@@ -25,6 +27,8 @@ from recon.match import FramePoints
 from recon.track import Tracks
 
 __all__ = ["Labelling", "label_tracks"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,12 @@ class Labelling:
         RMS distance of each sample from its cameras' rays, mm (NaN in gaps).
     camera_mask : (T, M) int
         Which cameras saw each sample: bit c for the capture's camera c (0 in gaps).
+    never_found_reasons : Mapping[str, str]
+        For each marker of ``never_found``, why, e.g. ``"no point fitted it in any frame"``
+        or ``"all 40 samples left out: 40 partly hidden (under 0.85 × 6.0 mm across)"``.
+    diameters_mm : (M,) float or None
+        Each marker's diameter as learned from the trial, mm (its reference diameter: the
+        size cue and the partly hidden test compare with it).
     """
 
     track_label: np.ndarray
@@ -73,6 +83,8 @@ class Labelling:
     refuted_points: int
     residual_mm: np.ndarray
     camera_mask: np.ndarray
+    never_found_reasons: Mapping[str, str] = field(default_factory=dict)
+    diameters_mm: np.ndarray | None = None
 
 
 def label_tracks(
@@ -97,15 +109,22 @@ def label_tracks(
         the automatic key-frame fit for the markers it names.
     options : LabelOptions, optional
 
+    The marker set's diameters are a prior: the labelling fits with the diameters learned
+    from the trial's points (:func:`recon.label.diameters.learn_diameters`), then with each
+    marker's own.
+
     Raises
     ------
     LabelError
-        When no frame can be fitted at all.
+        When no frame can be fitted at all (naming the diameters when they disagree with
+        the points').
     """
     opt = options or LabelOptions()
-    d_min = float(np.min(markerset.diameters_mm))
+    learned = learn_diameters(frames, markerset, opt)
+    fit_set = replace(markerset, diameters_mm=learned.prior_mm)
+    d_min = float(np.min(learned.prior_mm))
     small = [partly_hidden(fp, d_min, opt.min_diameter_ratio) for fp in frames]
-    trial = Trial(tracks, tuple(frames), markerset, opt, tuple(small))
+    trial = Trial(tracks, tuple(frames), fit_set, opt, tuple(small), learned)
     M = len(markerset)
 
     # 1. The key frame, then its measured geometry as the template.
@@ -115,6 +134,14 @@ def label_tracks(
     else:
         state = label_key_frame(trial, state)
     state = adopt_trial_template(trial, state)
+    sizes = learned.mismatch(markerset, opt.diameter_agreement)
+    if sizes:
+        log.warning(
+            "marker set %s: %s; labelled with the diameters found (correct diameter_mm in the "
+            "marker set to silence this)",
+            markerset.name,
+            sizes,
+        )
     # 2. Labels along the tracks, and for every track that starts later.
     state = sweep(trial, state)
     out = assemble(trial, state.track_label)
@@ -122,7 +149,7 @@ def label_tracks(
     # 3. Learn this trial's finger geometry (the distances between the markers of each finger
     # over the reliable samples), then label the fingers again under it: a wrong label (a
     # neighbour's point, a ghost, a tip whose middle markers are hidden) breaks a distance.
-    ranges = chain_ranges(trial, out)
+    ranges = chain_ranges(trial, out, ref_diameter)
     if ranges:
         state = forget_finger_labels(trial, state.replace(pair_ranges=ranges))
         state = sweep(trial, state)
@@ -142,6 +169,11 @@ def label_tracks(
     track_label = np.array(state.track_label)
     seen = np.isfinite(np.asarray(final.positions)).all(axis=-1).any(axis=0)
     never = tuple(markerset.markers[m] for m in range(M) if not seen[m])
+    reasons = {
+        markerset.markers[m]: _never_found_reason(trial, track_label, m, ref_diameter[m])
+        for m in range(M)
+        if not seen[m]
+    }
     return Labelling(
         track_label,
         np.array(final.positions),
@@ -154,4 +186,33 @@ def label_tracks(
         int(refuted.sum()) + ghosts,
         np.array(final.residual_mm),
         np.array(final.camera_mask),
+        reasons,
+        np.array(ref_diameter, float),
     )
+
+
+def _never_found_reason(trial: Trial, track_label: np.ndarray, m: int, ref_mm: float) -> str:
+    """Why marker ``m`` has no sample: no track took it, or what left its samples out."""
+    tracks, frames, opt = trial.tracks, trial.frames, trial.options
+    n = small = 0
+    for k in np.nonzero(track_label == m)[0]:
+        for t in np.nonzero(tracks.point_index[:, k] >= 0)[0]:
+            i = tracks.point_index[t, k]
+            n += 1
+            d = frames[t].diameter_mm[i]
+            views = int((frames[t].blob_index[i] >= 0).sum())
+            ratio = opt.min_diameter_ratio if views > 2 else opt.min_diameter_ratio_two_views
+            small += bool(np.isfinite(d) and d < ratio * ref_mm)
+    if n == 0:
+        return "no point fitted it in any frame"
+    parts = []
+    if small:
+        parts.append(
+            f"{small} partly hidden (under {opt.min_diameter_ratio:g} × {ref_mm:.1f} mm across)"
+        )
+    if n - small:
+        parts.append(
+            f"{n - small} implausible for the finger's geometry, likely ghosts or two tracks "
+            "at once"
+        )
+    return f"all {n} sample{'s' if n != 1 else ''} left out: " + ", ".join(parts)
