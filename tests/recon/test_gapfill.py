@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import logging
+import math
+
 import numpy as np
 import pytest
 
-from recon.gapfill import Gap, fill_gaps_spline, find_gaps
+from recon.gapfill import Gap, fill_gaps_spline, find_gaps, noise_sd_mm
 from recon.trajectory import Trajectory
 
 RATE_HZ = 100.0
@@ -110,3 +113,108 @@ def test_residuals_stay_nan_at_filled_samples():
 def test_bad_max_gap_is_refused(bad):
     with pytest.raises(ValueError, match="max_gap_frames"):
         fill_gaps_spline(with_gaps(smooth_truth(20), []), max_gap_frames=bad)
+
+
+# --- fills that know their error ---------------------------------------------------------
+
+
+def fast_flexion(seed=0, noise_mm=0.0):
+    """The seven-marker hand flexing its finger four times in two seconds (120 Hz), and its
+    noise-free positions."""
+    from synth_render.fixtures.trials import synthetic_trial
+    from synth_render.motion import FlexionMotion
+
+    motion = FlexionMotion(cycles=4, cycle_s=0.5, amplitude_jitter=0.0)
+    angles = motion.angles_deg(np.random.default_rng(seed))
+    truth, *_ = synthetic_trial(angles_deg=angles, rng=np.random.default_rng(seed))
+    noisy, *_ = synthetic_trial(
+        angles_deg=angles, rng=np.random.default_rng(seed), noise_mm=noise_mm
+    )
+    return noisy, truth.positions
+
+
+def _cut(traj, marker, start, stop):
+    X = np.array(traj.positions)
+    X[start:stop, traj.markers.index(marker)] = np.nan
+    return traj.replace(positions=X)
+
+
+@pytest.mark.parametrize("marker", ["TIP2", "DIP2", "PIP2"])
+@pytest.mark.parametrize("start", [40, 100, 160])
+def test_10_frame_gap_in_fast_flexion_is_filled_within_tolerance_or_left(marker, start):
+    traj, truth = fast_flexion()
+    m = traj.markers.index(marker)
+    result = fill_gaps_spline(_cut(traj, marker, start, start + 10), max_gap_frames=10)
+    out = result.trajectory.positions[start : start + 10, m]
+    if result.filled:
+        err = np.linalg.norm(out - truth[start : start + 10, m], axis=1)
+        assert err.max() < 0.2
+    else:
+        (gap,) = result.unfilled
+        assert np.isnan(out).all()
+        # the spline would be 0.5-4 mm off here, and the estimate says so
+        assert gap.error_mm > 0.2 and "above the fill tolerance of 0.2 mm" in gap.reason
+    assert not result.trajectory.filled[:, m].any() or result.filled
+
+
+@pytest.mark.parametrize(("noise_mm", "low", "high"), [(0.0, 0.5, 2.0), (0.02, 0.4, 2.5)])
+def test_leave_out_estimate_is_within_a_factor_two_of_the_true_error(noise_mm, low, high):
+    traj, truth = fast_flexion(noise_mm=noise_mm)
+    ratios = []
+    for marker in ("TIP2", "DIP2", "PIP2"):
+        m = traj.markers.index(marker)
+        for start in (40, 75, 100, 130, 160):
+            for length in (4, 10):
+                result = fill_gaps_spline(
+                    _cut(traj, marker, start, start + length),
+                    max_gap_frames=10,
+                    fill_tolerance_mm=math.inf,
+                )
+                (gap,) = result.filled
+                bridged = result.trajectory.positions[start : start + length, m]
+                err = np.linalg.norm(bridged - truth[start : start + length, m], axis=1).max()
+                ratios.append(gap.error_mm / err)
+    ratios = np.array(ratios)
+    # measured 0.76-1.36 without noise; 0.57-2.2 with 0.02 mm noise (4-frame gaps, errors of
+    # a few microns, are where the noise tells)
+    assert ((ratios > low) & (ratios < high)).all(), ratios
+    assert 0.7 < np.median(ratios) < 1.5
+
+
+def test_noise_estimate_from_fourth_differences():
+    traj, truth = fast_flexion(noise_mm=0.1)
+    m = traj.markers.index("TIP2")
+    sd = noise_sd_mm(traj.positions[:, m], traj.valid[:, m])
+    assert 0.08 < sd < 0.12
+    assert noise_sd_mm(truth[:, m], np.ones(len(truth), bool)) < 0.01  # the motion itself
+
+
+def test_gap_at_the_start_is_left_because_it_touches_the_start(caplog):
+    truth = smooth_truth(100)
+    traj = with_gaps(truth, [(0, 0, 9), (1, 95, 100)])
+    with caplog.at_level(logging.INFO, logger="recon.gapfill"):
+        result = fill_gaps_spline(traj, max_gap_frames=10)
+    first, last = result.unfilled
+    assert "touches the trial's start" in first.reason
+    assert "touches the trial's end" in last.reason
+    assert "A left empty: frames 1-9 (it touches the trial's start" in caplog.text
+    assert "max-gap" not in caplog.text and ">" not in caplog.text
+
+
+def test_long_gap_reason_and_tolerance_is_validated():
+    result = fill_gaps_spline(with_gaps(smooth_truth(100), [(0, 40, 52)]), max_gap_frames=10)
+    assert "longer than 10 frames" in result.unfilled[0].reason
+    for bad in (0.0, -0.1, math.nan, "0.2"):
+        with pytest.raises(ValueError, match="fill_tolerance_mm"):
+            fill_gaps_spline(with_gaps(smooth_truth(20), []), fill_tolerance_mm=bad)
+
+
+def test_filled_gaps_carry_their_estimate():
+    truth = smooth_truth()
+    result = fill_gaps_spline(with_gaps(truth, [(0, 100, 110)]), max_gap_frames=10)
+    (gap,) = result.filled
+    bridged = result.trajectory.positions[100:110, 0]
+    err = np.linalg.norm(bridged - truth[100:110, 0], axis=1).max()
+    assert gap.reason == "cubic spline"
+    # measured: 0.027 mm estimated, 0.008 mm off; both far below the tolerance
+    assert err / 2 < gap.error_mm < 0.05, (gap.error_mm, err)
