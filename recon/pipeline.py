@@ -346,10 +346,12 @@ def reconstruct(
     traj = measured
     rigid_filled = np.zeros(measured.valid.shape, bool)
     if opt.rigid_fill:
-        rf = fill_gaps_rigid(traj, ms)
+        rf = fill_gaps_rigid(traj, ms, fill_tolerance_mm=opt.fill_tolerance_mm)
         rigid_filled = rf.trajectory.filled & ~measured.filled
         traj = rf.trajectory
-    sf = fill_gaps_spline(traj, max_gap_frames=opt.max_gap_frames)
+    sf = fill_gaps_spline(
+        traj, max_gap_frames=opt.max_gap_frames, fill_tolerance_mm=opt.fill_tolerance_mm
+    )
     traj = sf.trajectory
     spline_filled = traj.filled & ~rigid_filled
     summary = summarise(
