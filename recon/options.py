@@ -39,7 +39,10 @@ class ReconOptions:
     max_gap_frames : int
         Longest gap the cubic spline fills.
     rigid_fill : bool
-        Fill hand markers from the other hand markers first.
+        Fill the rigid hand markers (RWRA, RWRB, MCP3) from the others first.
+    fill_tolerance_mm : float
+        Largest estimated error of a fill, mm: each gap's fill (rigid or spline) is checked
+        against measured samples beside it, and a gap whose estimate is larger stays a gap.
     rate_hz : float or None
         Frame rate; None takes a video's rate, or 120 Hz for image folders.
     strict : bool
@@ -95,6 +98,7 @@ class ReconOptions:
     label: LabelOptions = field(default_factory=LabelOptions)
     max_gap_frames: int = field(default=10, metadata={"range": at_least(0)})
     rigid_fill: bool = True
+    fill_tolerance_mm: float = field(default=0.2, metadata={"range": POSITIVE})
     rate_hz: float | None = field(default=None, metadata={"range": POSITIVE})
     strict: bool = False
     workers: int = field(default=2, metadata={"range": at_least(1)})
