@@ -78,6 +78,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     add_option(
         parser,
+        "--fill-tolerance",
+        ReconOptions,
+        "fill_tolerance_mm",
+        type=float,
+        metavar="MM",
+        help="largest estimated error of a gap fill in mm; each fill is checked against "
+        "measured samples beside its gap, and a gap whose fill would be worse stays a gap",
+    )
+    add_option(
+        parser,
         "--no-rigid-fill",
         ReconOptions,
         "rigid_fill",
@@ -200,6 +210,7 @@ def run(args: argparse.Namespace) -> int:
         detect=DetectOptions(threshold=args.threshold),
         max_gap_frames=args.max_gap_frames,
         rigid_fill=args.rigid_fill,
+        fill_tolerance_mm=args.fill_tolerance_mm,
         rate_hz=args.rate_hz,
         strict=args.strict,
         workers=args.workers,
