@@ -147,20 +147,28 @@ def assemble(
     ).without(double)
 
 
-def reference_diameters(trial: Trial, out: Assembled) -> np.ndarray:
+def reference_diameters(trial: Trial, track_label: np.ndarray) -> np.ndarray:
     """(M,) mm: each marker's diameter in this capture, the ``reference_diameter_percentile``
-    of its estimated diameters over its samples seen by at least ``reliable_min_views``
-    cameras (a partly hidden blob only looks smaller, so the marker's diameter lies in the
-    upper part), clipped to ``reference_diameter_range`` × the trial marker set's diameter
-    (the size class's learned diameter in :func:`recon.label.label_tracks`); that diameter
-    itself where there are fewer than ``min_reference_samples`` samples."""
-    opt = trial.options
+    of the estimated diameters of its tracks' points (under ``track_label`` (K,)) that at
+    least ``reliable_min_views`` cameras see (a partly hidden blob only looks smaller, so the
+    marker's diameter lies in the upper part), clipped to ``reference_diameter_range`` × the
+    trial marker set's diameter (the size class's learned diameter in
+    :func:`recon.label.label_tracks`); that diameter itself where there are fewer than
+    ``min_reference_samples`` such points."""
+    tracks, frames, opt = trial.tracks, trial.frames, trial.options
     lo, hi = opt.reference_diameter_range
     prior = trial.markerset.diameters_mm
     out_d = prior.astype(float).copy()
-    for m in range(len(prior)):
-        d = out.diameter[(out.views[:, m] >= opt.reliable_min_views), m]
-        d = d[np.isfinite(d)]
+    per_marker: dict[int, list[float]] = {}
+    for k in np.nonzero(np.asarray(track_label) >= 0)[0]:
+        m = int(track_label[k])
+        for t in np.nonzero(tracks.point_index[:, k] >= 0)[0]:
+            i = tracks.point_index[t, k]
+            if (frames[t].blob_index[i] >= 0).sum() >= opt.reliable_min_views:
+                per_marker.setdefault(m, []).append(float(frames[t].diameter_mm[i]))
+    for m, values in per_marker.items():
+        d = np.asarray(values)
+        d = d[np.isfinite(d) & (d > 0)]
         if len(d) >= opt.min_reference_samples:
             p = np.percentile(d, opt.reference_diameter_percentile)
             out_d[m] = np.clip(p, lo * prior[m], hi * prior[m])

@@ -144,8 +144,10 @@ def label_tracks(
         )
     # 2. Labels along the tracks, and for every track that starts later.
     state = sweep(trial, state)
-    out = assemble(trial, state.track_label)
-    ref_diameter = reference_diameters(trial, out)
+    # Each marker's own diameter, from its tracks' points: the partly hidden test and the
+    # finger geometry's reliable samples compare with it.
+    ref_diameter = reference_diameters(trial, state.track_label)
+    out = assemble(trial, state.track_label, ref_diameter)
     # 3. Learn this trial's finger geometry (the distances between the markers of each finger
     # over the reliable samples), then label the fingers again under it: a wrong label (a
     # neighbour's point, a ghost, a tip whose middle markers are hidden) breaks a distance.

@@ -64,7 +64,7 @@ def test_assembled_is_read_only_and_without_makes_gaps():
 def _diameters(n, d, views=3):
     ms = default_markerset()
     trial = static_trial(ms.positions_mm[:1], n, diameters=[d], views=views)
-    return reference_diameters(trial, assemble(trial, np.array([0])))[0]
+    return reference_diameters(trial, np.array([0]))[0]
 
 
 def test_reference_diameters():
@@ -77,7 +77,7 @@ def test_reference_diameters():
     trial = static_trial(default_markerset().positions_mm[:1], 5, diameters=[10.6])
     opt = LabelOptions(min_reference_samples=5, reference_diameter_range=(0.9, 1.05))
     trial = trial_of(trial.frames, trial.tracks, options=opt)
-    assert reference_diameters(trial, assemble(trial, np.array([0])))[0] == pytest.approx(10.5)
+    assert reference_diameters(trial, np.array([0]))[0] == pytest.approx(10.5)
     opt = LabelOptions(min_reference_samples=5, min_diameter_ratio=0.5)
     trial = static_trial(default_markerset().positions_mm[:1], 5, diameters=[7.0], options=opt)
-    assert reference_diameters(trial, assemble(trial, np.array([0])))[0] == pytest.approx(8.0)
+    assert reference_diameters(trial, np.array([0]))[0] == pytest.approx(8.0)
