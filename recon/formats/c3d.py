@@ -11,6 +11,9 @@ them to a trajectory in mm:
 - ``POINT:UNITS`` converted to mm (a file without it is taken to be in mm);
 - residuals in mm (the point unit, scaled with the positions), NaN in gaps; a file whose
   valid residuals are all 0 (one that records none) reads with ``residuals=None``;
+- ``filled``: in a marker whose samples record positive residuals, the valid samples with
+  residual 0 ("none recorded") are gap-filled ones, as jcor and Vicon Nexus write them;
+  they read as ``filled`` with NaN residuals (``filled`` is None when there are none);
 - ``camera_mask``: each sample's 7-bit camera mask (bit c: camera c + 1 of the file
   contributed), and ``n_cameras``, the number of bits set (both ``None`` when every mask is
   empty).
@@ -147,7 +150,21 @@ def read_c3d_with_units(
         keep_prefix=keep_prefix,
         locations=[f"point {i + 1} of POINT:LABELS" for i in index],
     )
-    return traj, unit_key(units)
+    return _mark_filled(traj), unit_key(units)
+
+
+def _mark_filled(traj: Trajectory) -> Trajectory:
+    """Flag as filled the valid samples with residual 0 of markers whose other samples have
+    positive residuals: the file records residuals, and 0 is "none recorded", which is what
+    gap filling leaves (jcor, Vicon Nexus). A marker with no positive residual anywhere (a
+    virtual marker, or a file that records none) is not flagged. Their residuals read NaN."""
+    if traj.residuals is None:
+        return traj
+    recorded = (traj.residuals > 0).any(axis=0)  # NaN compares False
+    filled = traj.valid & (traj.residuals == 0) & recorded[None, :]
+    if not filled.any():
+        return traj
+    return traj.replace(residuals=np.where(filled, np.nan, traj.residuals), filled=filled)
 
 
 #: Steps the median positive residual is given at least: the step is the largest residual /
