@@ -398,13 +398,15 @@ def _as(gap: Gap, *, error_mm: float = math.nan, reason: str = "") -> Gap:
     return Gap(gap.marker, gap.start, gap.stop, error_mm=float(error_mm), reason=reason)
 
 
-def log_unfilled(gaps: list[Gap], first_frame: int, what: str) -> None:
+def log_unfilled(
+    gaps: list[Gap], first_frame: int, what: str, log: logging.Logger = logger
+) -> None:
     """Log the gaps a fill left empty, one line per marker, each gap with its reason."""
     by_marker: dict[str, list[Gap]] = {}
     for g in gaps:
         by_marker.setdefault(g.marker, []).append(g)
     for marker, items in by_marker.items():
-        logger.info(
+        log.info(
             "%s: %s left empty: %s",
             what,
             marker,

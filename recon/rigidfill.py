@@ -315,7 +315,7 @@ def fill_gaps_rigid(
             guess, error, how = _circle_fill(H, ok, ref, j, others, s, e)
         if guess is None or not (error <= tolerance or math.isinf(tolerance)):
             if guess is None or math.isnan(error):
-                why = f"{how}: no frames beside it where it was measured to check a fill against"
+                why = f"{how}: nothing measured beside it to check a fill against"
             else:
                 why = (
                     f"{how}: error estimated at {error:.2f} mm, above the fill tolerance of "
@@ -333,7 +333,7 @@ def fill_gaps_rigid(
             sum(g.length for g in filled),
             np.nanmax([g.error_mm for g in filled] + [0.0]),
         )
-    log_unfilled(unfilled, traj.first_frame, "rigid fill")
+    log_unfilled(unfilled, traj.first_frame, "rigid fill", log)
     out = new_filled if traj.filled is None else (traj.filled | new_filled)
     return RigidFillResult(traj.replace(positions=P, filled=out), filled, unfilled, tuple(names))
 

@@ -187,7 +187,7 @@ def test_a_gap_without_measured_frames_beside_it_is_left_with_its_reason(rng):
     assert res.filled == []
     (gap,) = res.unfilled
     assert (gap.marker, gap.start, gap.stop) == ("MCP3", 10, 30)
-    assert "no frames beside it" in gap.reason and math.isnan(gap.error_mm)
+    assert "nothing measured beside it" in gap.reason and math.isnan(gap.error_mm)
 
 
 def test_a_finger_marker_is_not_rigid_filled_and_the_spline_closes_it(rng):
