@@ -170,6 +170,34 @@ class ModelOutcome:
 
 
 @dataclass(frozen=True)
+class HiddenOutcome:
+    """The samples a scene hides from every camera (``[occlusion]``, ``truth.json``
+    ``trial.hidden``) and what the reconstruction put there.
+
+    Attributes
+    ----------
+    samples : int
+        Marker samples hidden (of the reconstructed markers).
+    filled : int
+        Of those, the ones given a position (by gap filling, or taken as measured).
+    measured : int
+        Of those, the ones the reconstruction says it measured: no camera saw the marker, so
+        another blob was taken for it.
+    rms_mm, max_mm : float
+        3D error of the positions given in hidden samples (NaN when none was given).
+    rest_rms_mm : float
+        3D RMS over every other sample that has a position.
+    """
+
+    samples: int
+    filled: int
+    measured: int
+    rms_mm: float
+    max_mm: float
+    rest_rms_mm: float
+
+
+@dataclass(frozen=True)
 class TrialOutcome:
     name: str
     n_frames: int
@@ -180,6 +208,7 @@ class TrialOutcome:
     models: dict[str, ModelOutcome]
     true_d_mm: list[float]
     true_L_mm: list[float]
+    hidden: HiddenOutcome | None = None  # a scene with [occlusion] spans
 
 
 @dataclass(frozen=True)
@@ -427,8 +456,9 @@ def _trial_outcome(name, rec, true_traj, truth, marker_alignment, side):
         measured if filled is not None else None,
     )
     mapped = marker_alignment.true_from_est.apply(est_pos)
-    all_err = np.linalg.norm(mapped - true_traj.select(names).positions, axis=2)
-    all_err = all_err[np.isfinite(all_err)]
+    err = np.linalg.norm(mapped - true_traj.select(names).positions, axis=2)
+    all_err = err[np.isfinite(err)]
+    hidden = hidden_outcome(truth, names, err, measured)
 
     true_centres = np.asarray(truth["centres_wrist_mm"]["2"])
     outcomes, results = {}, {}
@@ -461,8 +491,47 @@ def _trial_outcome(name, rec, true_traj, truth, marker_alignment, side):
         models=outcomes,
         true_d_mm=list(truth["d_mm"]),
         true_L_mm=list(truth["L_mm"]),
+        hidden=hidden,
     )
     return outcome, results
+
+
+def hidden_outcome(truth: dict, names, err: np.ndarray, measured: np.ndarray):
+    """:class:`HiddenOutcome` of one trial, or None when its truth hides no sample.
+
+    Parameters
+    ----------
+    truth : dict
+        ``truth.json``'s ``trial`` entry (``hidden.values`` ``(T, M)`` in ``markers`` order).
+    names : list of str
+        The reconstructed markers, the columns of ``err`` and ``measured``.
+    err : (T, M) float
+        3D error of each reconstructed sample, mm (NaN where it has no position).
+    measured : (T, M) bool
+        Samples the reconstruction measured (not filled).
+    """
+    entry = truth.get("hidden")
+    if not entry or not entry.get("n_samples"):
+        return None
+    values = np.asarray(entry["values"], dtype=bool)
+    cols = [truth["markers"].index(n) for n in names]
+    h = values[:, cols]
+    if h.shape != err.shape:
+        raise JcorError(
+            f"validate: truth.json hidden samples {values.shape} do not match the "
+            f"reconstruction {err.shape}"
+        )
+    have = np.isfinite(err)
+    given = err[h & have]
+    rest = err[~h & have]
+    return HiddenOutcome(
+        samples=int(h.sum()),
+        filled=int((h & have).sum()),
+        measured=int((h & measured).sum()),
+        rms_mm=float(np.sqrt(np.mean(given**2))) if given.size else float("nan"),
+        max_mm=float(given.max()) if given.size else float("nan"),
+        rest_rms_mm=float(np.sqrt(np.mean(rest**2))) if rest.size else float("nan"),
+    )
 
 
 def run_validation(

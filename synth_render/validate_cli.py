@@ -40,7 +40,12 @@ def add_common(parser: argparse.ArgumentParser, *, trials: int | None = None) ->
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scene", type=Path, metavar="SCENE", help="scene TOML (jcor render's)")
+    parser.add_argument(
+        "scene",
+        metavar="SCENE",
+        help="scene TOML (jcor render's); 'default' or the name of a shipped scene "
+        "(synth_render/scenes/NAME.toml, e.g. skinned or hard) also works",
+    )
     parser.add_argument(
         "-o",
         "--output",
@@ -145,8 +150,15 @@ def run_and_report(scene, source: str, out: Path, args, outputs, work: Path) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    from synth_render.scene import load_scene
+    from jcor.names import is_file_spec
+    from synth_render.scene import load_scene, scene_path
 
-    outputs, work = output_set("validate", args.output, inputs=[args.scene])
-    scene = load_scene(args.scene)
-    return run_and_report(scene, str(args.scene), args.output, args, outputs, work)
+    scene_file = scene_path(args.scene)  # a path, or a shipped scene's name
+    outputs, work = output_set("validate", args.output, inputs=[scene_file])
+    scene = load_scene(scene_file)
+    source = (
+        str(args.scene)
+        if is_file_spec(args.scene)
+        else f"shipped scene {args.scene} (synth_render/scenes/{args.scene}.toml)"
+    )
+    return run_and_report(scene, source, args.output, args, outputs, work)

@@ -392,6 +392,7 @@ def to_dict(v: Validation) -> dict:
                     "true_d_mm": tr.true_d_mm,
                     "true_L_mm": tr.true_L_mm,
                     "models": {k: asdict(m) for k, m in tr.models.items()},
+                    "hidden": None if tr.hidden is None else asdict(tr.hidden),
                 }
                 for tr in v.trials
             ],
@@ -401,6 +402,45 @@ def to_dict(v: Validation) -> dict:
             "timings_s": v.timings_s,
         }
     )
+
+
+def hidden_section(trials) -> str:
+    """The report's table of the samples the scene hid from every camera ('' if none)."""
+    rows = [
+        [
+            tr.name,
+            tr.hidden.samples,
+            tr.hidden.filled,
+            tr.hidden.measured,
+            _f(tr.hidden.rms_mm),
+            _f(tr.hidden.max_mm),
+            _f(tr.hidden.rest_rms_mm),
+        ]
+        for tr in trials
+        if tr.hidden is not None
+    ]
+    if not rows:
+        return ""
+    table = _table(
+        [
+            "trial",
+            "hidden samples",
+            "given a position",
+            "taken as measured",
+            "RMS there (mm)",
+            "max there (mm)",
+            "RMS elsewhere (mm)",
+        ],
+        rows,
+    )
+    return f"""
+The scene hides markers from every camera for spans of frames (`[occlusion]`; `truth.json`
+`trial.hidden`). No camera measured them there: a position is a gap fill, and a sample taken
+as measured is another blob labelled as the marker. The tables above count them with the
+rest; here they are apart:
+
+{table}
+"""
 
 
 def write_report(v: Validation) -> list[Path]:
@@ -453,6 +493,7 @@ def write_report(v: Validation) -> list[Path]:
             for i, m in enumerate(v.trials[0].markers)
         ],
     )
+    hidden = hidden_section(v.trials)
     centres = _table(
         ["model", "DIP (mm)", "PIP (mm)", "MCP (mm)"],
         [
@@ -510,7 +551,7 @@ world frame onto the true one:
 {markers}
 
 {per_marker}
-
+{hidden}
 ## 3. Joint centres
 
 The paper's Table 1 for each model, with the truth. The `paper` model's error is its bias
