@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -76,20 +77,26 @@ def test_gaps_closed_by_rigid_fill_and_spline(scene):
     rig, ms, X, _frames = scene
     tip, mcp3 = ms.index("TIP2"), ms.index("MCP3")
     X2 = X.copy()
-    X2[4:7, tip] = np.nan  # hidden from every camera: spline
+    X2[2:5, tip] = np.nan  # hidden from every camera: spline, checked on frames 8-10
     X2[2:9, mcp3] = np.nan  # hidden longer: rigid from MCP2, RWRA, RWRB
     fr = disc_frames(rig, X2, ms.diameters_mm)
-    res = reconstruct(
-        Capture.from_arrays(fr), rig, ms, ReconOptions(progress=False, workers=1, max_gap_frames=4)
-    )
+    # MCP2 does not move in this synthetic hand: declared rigid, it joins the rigid fit
+    rigid_mcp2 = replace(ms, rigid=tuple(n in ("RWRA", "RWRB", "MCP3", "MCP2") for n in ms.markers))
+    opt = ReconOptions(progress=False, workers=1, max_gap_frames=4)
+    res = reconstruct(Capture.from_arrays(fr), rig, rigid_mcp2, opt)
     s = {m.name: m for m in res.summary.markers}
     assert s["MCP3"].filled_rigid == 7 and s["TIP2"].filled_spline == 3
-    assert res.trajectory.filled[2:9, mcp3].all() and res.trajectory.filled[4:7, tip].all()
+    assert res.trajectory.filled[2:9, mcp3].all() and res.trajectory.filled[2:5, tip].all()
     assert res.trajectory.valid.all()
     e_rigid = np.linalg.norm(res.trajectory.positions[2:9, mcp3] - X[2:9, mcp3], axis=-1)
     assert e_rigid.max() < 0.05  # the hand markers really are rigid here
-    e_spline = np.linalg.norm(res.trajectory.positions[4:7, tip] - X[4:7, tip], axis=-1)
-    assert e_spline.max() < 2.0
+    e_spline = np.linalg.norm(res.trajectory.positions[2:5, tip] - X[2:5, tip], axis=-1)
+    assert e_spline.max() < opt.fill_tolerance_mm
+    # the shipped set fills MCP3 from RWRA and RWRB alone (a circle), which needs measured
+    # stretches of 7 frames beside the gap to be checked against: 12 frames have none
+    res = reconstruct(Capture.from_arrays(fr), rig, ms, opt)
+    assert not res.trajectory.valid[2:9, mcp3].any()
+    assert {m.name: m for m in res.summary.markers}["MCP3"].filled_rigid == 0
 
 
 def test_folder_capture_outputs_and_corrupt_frame(scene, tmp_path):
