@@ -2,9 +2,12 @@
 [--centres OUT]``.
 
 Reads each trial (C3D, TRC or Vicon CSV), maps the lab's marker names onto the roles
-(``--rename``), fills short gaps with a cubic spline, estimates the joint centres, prints the
-paper's Table 1 and writes the JSON, the figures and the centres as virtual markers. A trial
-that cannot be used is reported and skipped; the others still run, and the exit code is 1.
+(``--rename``), fills short gaps with a cubic spline where its estimated error is within
+``--fill-tolerance`` (``--no-filled``: uses no gap-filled sample at all), estimates the joint
+centres, prints the paper's Table 1 (and per trial how many of the frames used hold
+gap-filled markers) and writes the JSON, the figures and the centres as virtual markers. A
+trial that cannot be used is reported and skipped; the others still run, and the exit code
+is 1.
 """
 
 from __future__ import annotations
@@ -82,6 +85,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "max_gap_frames",
         metavar="FRAMES",
         help="fill gaps up to this many frames with a cubic spline; 0: no filling",
+    )
+    add_option(
+        parser,
+        "--fill-tolerance",
+        ReconOptions,
+        "fill_tolerance_mm",
+        type=float,
+        metavar="MM",
+        help="largest estimated error of a spline fill in mm; a gap whose fill would be worse "
+        "stays a gap",
+    )
+    add_option(
+        parser,
+        "--no-filled",
+        EstimateOptions,
+        "use_filled",
+        help="leave out the gap-filled samples (those the file flags, and no spline fill): "
+        "a frame with one among the seven markers is not used",
     )
     add_option(
         parser,
@@ -165,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
             ),
         ),
         min_flexion_range_deg=args.min_flexion_range_deg,
+        use_filled=args.use_filled,
     )
     name_map, map_path = _rename_map(args.rename)
     # every output is checked before the first trial is read and written together at the end
@@ -212,8 +234,12 @@ def run(args: argparse.Namespace) -> int:
                     check_writable(with_empty_centres(as_read, jc_names), centres_out[k])
                 traj = wanted if name_map is None else name_map.to_roles(wanted)
                 traj = traj.select(names)
-                if args.max_gap_frames > 0:
-                    gaps = fill_gaps_spline(traj, max_gap_frames=args.max_gap_frames)
+                if args.max_gap_frames > 0 and options.use_filled:
+                    gaps = fill_gaps_spline(
+                        traj,
+                        max_gap_frames=args.max_gap_frames,
+                        fill_tolerance_mm=args.fill_tolerance_mm,
+                    )
                     traj = gaps.trajectory
                     if gaps.filled:
                         log.info(
@@ -224,13 +250,11 @@ def run(args: argparse.Namespace) -> int:
                         )
                     for gap in gaps.unfilled:
                         log.warning(
-                            "%s: %s frames %d-%d left empty (gap of %d > --max-gap %d)",
+                            "%s: %s %s left empty: %s",
                             path,
                             gap.marker,
-                            gap.start + traj.first_frame,
-                            gap.stop - 1 + traj.first_frame,
-                            gap.length,
-                            args.max_gap_frames,
+                            gap.frames_text(traj.first_frame),
+                            gap.reason,
                         )
                 result = estimate_trial(traj, options, name=path.stem)
             except (JcorError, ValueError, OSError) as exc:
@@ -257,7 +281,7 @@ def run(args: argparse.Namespace) -> int:
                 conv = "converged" if r.converged else f"NOT converged ({r.message})"
                 print(
                     f"{r.name}: flexion range DIP/PIP/MCP {flex}; {conv} in {r.iterations} "
-                    f"evaluations; frames used {int(r.used.sum())}/{r.used.size}"
+                    f"evaluations; {r.used_text} (of {r.used.size})"
                 )
         if args.json and results:
             from estimate.report import write_results_json

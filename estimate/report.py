@@ -11,7 +11,10 @@ Schema::
                  "cost", "converged", "iterations", "flexion_range_deg": [..],
                  "message", "identifiable": [..], "not_identifiable_because": [..],
                  "se_d_mm", "se_L_mm", "d_fit_mm", "link_sd_before_mm", "link_sd_after_mm",
-                 "frames_used", "frames_rejected", "frames_total", "hand_check"}],
+                 "frames_used", "frames_used_filled", "frames_rejected", "frames_total",
+                 "hand_check"}],
+
+``frames_used_filled`` counts the frames used whose markers include a gap-filled sample.
      "mean": {"d_mm", "L_mm"}, "sd": {"d_mm", "L_mm"}, "n": {"d_mm", "L_mm"}}
 """
 
@@ -67,6 +70,7 @@ def trial_dict(r: TrialResult) -> dict:
         "link_sd_before_mm": _mm(r.link_sd_before_mm),
         "link_sd_after_mm": _mm(r.link_sd_after_mm),
         "frames_used": int(r.used.sum()),
+        "frames_used_filled": r.used_filled,
         "frames_rejected": int(r.rejected.sum()),
         "frames_total": int(r.used.size),
         "hand_check": r.hand_check.message,

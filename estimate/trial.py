@@ -78,6 +78,10 @@ class EstimateOptions:
     order_frames_fraction : float
         The share of frames, the straightest ones, in which the order is judged: in a
         straight finger the markers' order along it is unambiguous, in a fist it is not.
+    use_filled : bool
+        Use gap-filled samples (``Trajectory.filled``) like measured ones (the default; the
+        result counts the frames used that hold one). False leaves them out: a frame with a
+        filled sample among the seven markers is not used.
     """
 
     hand: Hand = Hand.RIGHT
@@ -94,6 +98,7 @@ class EstimateOptions:
     hand_check: HandCheckMode = HandCheckMode.ERROR
     check_marker_order: bool = True
     order_frames_fraction: float = 0.25
+    use_filled: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hand", Hand(self.hand))
@@ -120,12 +125,15 @@ class FingerInWrist:
     used : (T,) bool
         Frames where all seven markers are present and {w} is defined.
     hand_check : HandCheck
+    filled : (T,) bool
+        Frames where one of the seven markers holds a gap-filled sample.
     """
 
     frame: WristFrame
     markers_wrist: np.ndarray
     used: np.ndarray
     hand_check: HandCheck
+    filled: np.ndarray
 
 
 def _trial_label(traj: Trajectory, name: str | None) -> str:
@@ -223,8 +231,23 @@ def prepare_finger(traj: Trajectory, options: EstimateOptions, name: str | None 
             f"{label}: {missing_marker_text(missing, traj.markers)}; the estimate "
             f"needs {', '.join(names)}"
         )
-    sub = traj.select(names).positions  # finite or NaN: Trajectory refuses infinities
+    chosen = traj.select(names)
+    sub = np.array(chosen.positions)  # finite or NaN: Trajectory refuses infinities
     present = np.isfinite(sub).all(axis=2)
+    filled_samples = (
+        np.zeros(present.shape, bool) if chosen.filled is None else chosen.filled & present
+    )
+    if not options.use_filled and filled_samples.any():
+        log.info(
+            "%s: %d gap-filled samples left out (%s)",
+            label,
+            int(filled_samples.sum()),
+            ", ".join(
+                f"{m} {int(n)}" for m, n in zip(names, filled_samples.sum(axis=0), strict=True) if n
+            ),
+        )
+        present &= ~filled_samples
+        sub[filled_samples] = np.nan
     for m, marker in enumerate(names):
         if not present[:, m].any():
             raise TrialInputError(f"{label}: marker {marker} has no valid samples")
@@ -267,7 +290,7 @@ def prepare_finger(traj: Trajectory, options: EstimateOptions, name: str | None 
                 f"{label}: {hand_check.message} (or pass --hand-check warn to fit anyway)"
             )
         log.warning("%s: %s", label, hand_check.message)
-    return FingerInWrist(frame, markers_wrist, used, hand_check)
+    return FingerInWrist(frame, markers_wrist, used, hand_check, filled_samples.any(axis=1))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -312,6 +335,8 @@ class TrialResult:
         Complete frames left out as outliers (see ``EstimateOptions.reject_outliers``).
     at_upper_bound : (6,) bool
     hand_check : HandCheck
+    filled : (T,) bool or None
+        Frames whose markers include a gap-filled sample (see ``used_filled``).
     """
 
     name: str
@@ -339,10 +364,23 @@ class TrialResult:
     rejected: np.ndarray
     at_upper_bound: np.ndarray
     hand_check: HandCheck
+    filled: np.ndarray | None = None
 
     @property
     def flexion_range_deg(self) -> np.ndarray:
         return self.identifiability.flexion_range_deg
+
+    @property
+    def used_filled(self) -> int:
+        """Frames used in the fit whose markers include a gap-filled sample."""
+        return 0 if self.filled is None else int((self.used & self.filled).sum())
+
+    @property
+    def used_text(self) -> str:
+        """``used 712 frames, 30 of them with gap-filled markers``."""
+        n = int(self.used.sum())
+        text = f"used {n} frame{'s' if n != 1 else ''}"
+        return text + f", {self.used_filled} of them with gap-filled markers"
 
 
 def _fit_rejecting_outliers(finger: FingerInWrist, opts: EstimateOptions, label: str):
@@ -412,6 +450,10 @@ def estimate_trial(
     for reason in ident.reasons:
         if reason:
             log.warning("%s: %s", label, reason)
+    n_filled = int((used & finger.filled).sum())
+    log.info(
+        "%s: used %d frames, %d of them with gap-filled markers", label, int(used.sum()), n_filled
+    )
     names = ("|d_1|", "|d_2|", "|d_3|", "|L_1|", "|L_2|", "|L_3|")
     for k in np.flatnonzero(fit.at_upper_bound):
         log.warning(
@@ -454,4 +496,5 @@ def estimate_trial(
         rejected=rejected,
         at_upper_bound=fit.at_upper_bound,
         hand_check=finger.hand_check,
+        filled=finger.filled,
     )
