@@ -10,8 +10,9 @@ the frame's points:
    scale, ``LabelOptions.scale_range``, since hands differ). Every ordered triple of points
    whose distances agree with the template's three most spread hand markers is a
    hypothesis; the other hand markers are placed by the fit and take the nearest points;
-   the blob-size cue (10 mm wrist markers against 6 mm finger markers) is a penalty. Only
-   proper rotations are allowed, so a left hand never fits a right-hand set;
+   the blob-size cue (10 mm wrist markers against 6 mm finger markers, compared with the
+   diameters the trial shows) is a penalty. Only proper rotations are allowed, so a left
+   hand never fits a right-hand set;
 2. *chain cost* (:mod:`recon.label.chain`): each finger chain (knuckle → tip, e.g. MCP2 →
    PIP2 → DIP2 → TIP2) from its knuckle, by the assignment of free points that best keeps the
    template's link lengths and the finger's flexion plane, and turns palmar at every joint
@@ -22,9 +23,14 @@ tracks. Each pass is a function of the trial's inputs (:class:`recon.label.state
 of an immutable :class:`recon.label.state.LabelState` (the tracks' labels so far), and returns
 a new state:
 
-1. *partly hidden points* (:mod:`recon.label.plausibility`): points much smaller than a marker
-   (a blob partly hidden by skin or another marker, whose centroid is millimetres off) are
-   marked; they never take a label;
+0. *diameters* (:mod:`recon.label.diameters`): the marker set's diameters are a prior; the
+   diameter of each size class (the markers of one declared diameter) is learned from the
+   trial's points, so markers up to a quarter smaller or larger than declared are labelled
+   as well; once the tracks are labelled, each marker's own diameter
+   (:func:`recon.label.assemble.reference_diameters`);
+1. *partly hidden points* (:mod:`recon.label.plausibility`): points much smaller than the
+   smallest learned diameter (a blob partly hidden by skin or another marker, whose centroid
+   is millimetres off) are marked; they never take a label;
 2. *key frame* (:mod:`recon.label.keyframe`): the user's labelled frame, or the best fit among
    the frames where all markers are seen; its tracks take its labels. Its measured geometry
    then replaces the template (exact link lengths and hand shape, scale held within
@@ -34,7 +40,8 @@ a new state:
    marker reappearing after a gap) from continuity and from the fit with the labelled markers
    held fixed;
 4. *assembly* (:mod:`recon.label.assemble`): the labelled samples per frame and marker,
-   without partly hidden markers and frames where a marker has two tracks;
+   without partly hidden markers (below a fraction of the marker's own learned diameter) and
+   frames where a marker has two tracks;
 5. *finger geometry* (:mod:`recon.label.plausibility`): the range of every distance between
    two markers of one finger is learnt over the reliable samples; the finger tracks off the
    key frame are labelled again under it, so a neighbour's point, a ghost, or a tip whose
