@@ -77,6 +77,8 @@ CHECK_FRAMES = 10
 CONTEXT_FRAMES = 10
 #: Degree of the polynomial in time fitted to the angle about the two markers' line.
 ANGLE_DEGREE = 3
+#: Closest two markers may be, mm, for the line through them to carry the circle fill.
+MIN_SPACING_MM = 1e-6
 
 
 @dataclass(frozen=True)
@@ -194,9 +196,9 @@ def _circle_predictor(H, a: int, b: int, j: int, da: float, db: float, context: 
     frames = np.arange(T)
     A, B, X = H[:, a], H[:, b], H[:, j]
     L = np.linalg.norm(B - A, axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean_u = np.nanmean((B - A) / L[:, None], axis=0)
-    e = np.eye(3)[int(np.argmin(np.abs(np.nan_to_num(mean_u))))]
+    apart = np.isfinite(L) & (L > MIN_SPACING_MM)
+    mean_u = ((B - A)[apart] / L[apart, None]).sum(axis=0) if apart.any() else np.zeros(3)
+    e = np.eye(3)[int(np.argmin(np.abs(mean_u)))]  # the world axis farthest from the line
 
     def circle(t):
         u, p, q = _axis_basis(A[t], B[t], e)
@@ -211,6 +213,8 @@ def _circle_predictor(H, a: int, b: int, j: int, da: float, db: float, context: 
         if len(before) == 0 or len(after) == 0:
             return None
         knots = np.concatenate([before, after])
+        if not apart[knots].all() or not apart[s:stop].all():
+            return None  # the two markers coincide: no line to turn about
         c, _, p, q = circle(knots)
         v = X[knots] - c
         phi = np.unwrap(np.arctan2(np.einsum("ij,ij->i", v, q), np.einsum("ij,ij->i", v, p)))
@@ -221,7 +225,8 @@ def _circle_predictor(H, a: int, b: int, j: int, da: float, db: float, context: 
         coef = np.polynomial.polynomial.polyfit((knots - centre) / half, phi, degree)
         ang = np.polynomial.polynomial.polyval((gap - centre) / half, coef)
         c, r, p, q = circle(gap)
-        return c + r[:, None] * (np.cos(ang)[:, None] * p + np.sin(ang)[:, None] * q)
+        out = c + r[:, None] * (np.cos(ang)[:, None] * p + np.sin(ang)[:, None] * q)
+        return out if np.isfinite(out).all() else None
 
     return predict
 
@@ -313,6 +318,8 @@ def fill_gaps_rigid(
             guess, error, how = _fit_fill(H, ok, ref, j, others, s, e)
         else:
             guess, error, how = _circle_fill(H, ok, ref, j, others, s, e)
+        if guess is not None and not np.isfinite(guess).all():
+            guess = None
         if guess is None or not (error <= tolerance or math.isinf(tolerance)):
             if guess is None or math.isnan(error):
                 why = f"{how}: nothing measured beside it to check a fill against"

@@ -207,3 +207,27 @@ def test_bad_fill_tolerance_is_refused(bad):
     traj, _ = _flexion_trial()
     with pytest.raises(ValueError, match="fill_tolerance_mm"):
         fill_gaps_rigid(traj, default_markerset(), fill_tolerance_mm=bad)
+
+
+def test_hostile_trajectories_never_crash_and_never_lose_a_sample():
+    """Seeded random tracks: tiny, huge, frozen, coincident markers, random gaps."""
+    ms = default_markerset()
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        T = int(rng.integers(0, 40))
+        X = rng.normal(size=(T, 7, 3)) * rng.choice([0.0, 1e-9, 1.0, 100.0, 1e6])
+        if T and rng.random() < 0.3:
+            X[:] = X[:1]  # frozen
+        if T and rng.random() < 0.2:
+            X[:, 1] = X[:, 0]  # RWRA on RWRB
+        X[rng.random((T, 7)) < rng.random()] = np.nan
+        traj = Trajectory(markers=ms.markers, positions=X, rate_hz=float(rng.choice([1, 120])))
+        tol = float(rng.choice([0.2, math.inf, 1e-12]))
+        rigid = fill_gaps_rigid(traj, ms, fill_tolerance_mm=tol)
+        out = fill_gaps_spline(
+            rigid.trajectory, max_gap_frames=int(rng.integers(0, 12)), fill_tolerance_mm=tol
+        ).trajectory
+        assert np.isfinite(out.positions[out.valid]).all()
+        assert not (traj.valid & ~out.valid).any()  # nothing measured is lost
+        np.testing.assert_array_equal(out.positions[traj.valid], traj.positions[traj.valid])
+        assert out.filled[out.valid & ~traj.valid].all()  # every new sample is flagged
