@@ -42,6 +42,7 @@ __all__ = [
     "check_tolerance",
     "fill_gaps_spline",
     "find_gaps",
+    "gap_runs",
     "leave_out_error",
     "leave_out_windows",
     "log_unfilled",
@@ -113,11 +114,12 @@ class GapFillResult:
 
 def find_gaps(traj: Trajectory) -> list[Gap]:
     """All gaps of all markers, ordered by marker then frame."""
-    return _runs(~traj.valid, traj.markers)
+    return gap_runs(~traj.valid, traj.markers)
 
 
-def _runs(mask: np.ndarray, names) -> list[Gap]:
-    """Runs of True in each column of ``mask`` (T, M), as gaps of ``names``."""
+def gap_runs(mask: np.ndarray, names) -> list[Gap]:
+    """Runs of True in each column of ``mask`` (T, M) bool, as gaps of ``names`` (M,), ordered
+    by marker then frame."""
     padded = np.zeros((mask.shape[0] + 2, mask.shape[1]), dtype=np.int8)
     padded[1:-1] = mask
     edges = np.diff(padded, axis=0)  # +1 at a run's first frame, -1 after its last

@@ -44,8 +44,8 @@ from recon.gapfill import (
     DEFAULT_FILL_TOLERANCE_MM,
     PEAK_PER_RMS,
     Gap,
-    _runs,
     check_tolerance,
+    gap_runs,
     leave_out_error,
     log_unfilled,
     noise_sd_mm,
@@ -302,7 +302,7 @@ def fill_gaps_rigid(
     new_filled = np.zeros(traj.valid.shape, dtype=bool)
     filled: list[Gap] = []
     unfilled: list[Gap] = []
-    for gap in _runs(~traj.valid[:, cols], names):
+    for gap in gap_runs(~traj.valid[:, cols], names):
         j = names.index(gap.marker)
         s, e = gap.start, gap.stop
         others = [k for k in range(len(names)) if k != j and ok[s:e, k].all()]
