@@ -106,7 +106,9 @@ def anchor_triple(template: np.ndarray) -> list[int]:
 
 
 def size_cost(diam_obs: np.ndarray, diam_tmpl: np.ndarray) -> np.ndarray:
-    """|observed − template| diameter, mm, broadcast; 0 where a diameter is unknown."""
+    """|observed − template| diameter, mm, broadcast; 0 where a diameter is unknown. In a
+    trial the template's diameters are those learned from its points
+    (:mod:`recon.label.diameters`), not the declared ones."""
     c = np.abs(diam_obs - diam_tmpl)
     return np.where(np.isfinite(c), c, 0.0)
 
