@@ -24,7 +24,7 @@ def _sized(finger_mm, wrist_mm):
     return np.where(WRIST, wrist_mm, finger_mm)
 
 
-def _frames(diameters, T=30, views=4, rng=None):
+def _frames(diameters, T=30, views=4):
     """T frames of the seven markers (points anywhere: only their diameters matter here)."""
     return [frame(np.arange(21.0).reshape(7, 3) + t, diameters, views) for t in range(T)]
 
