@@ -41,6 +41,7 @@ __all__ = ["Blobs", "CentroidFit", "DetectOptions", "auto_threshold", "detect_bl
 class CentroidFit(StrEnum):
     """How a blob's centre is computed."""
 
+    AUTO = "auto"  # weighted, or circle where the two disagree (a partly covered marker)
     WEIGHTED = "weighted"  # grey-weighted centroid of background-subtracted intensity
     CIRCLE = "circle"  # least-squares circle through subpixel edge points (half-peak level)
     ELLIPSE = "ellipse"  # cv2.fitEllipse through the same edge points
@@ -69,8 +70,17 @@ class DetectOptions:
     margin_px : int
         Extra full-resolution pixels around each candidate region.
     fit : CentroidFit
-        ``weighted`` (default, best for whole markers), ``circle`` or ``ellipse`` (better for
-        partly hidden markers).
+        ``auto`` (default): the weighted centroid, except for a blob that is not quite round
+        (axis ratio below ``auto_circularity``) whose circle fit lies more than
+        ``auto_disagree_px`` from its weighted centroid: a marker that skin or another
+        marker partly covers, whose visible rim still fixes the centre; that blob takes the
+        circle's centre. ``weighted`` (best for whole markers), ``circle`` or ``ellipse``
+        (every blob).
+    auto_circularity : float
+        For ``auto``: blobs rounder than this keep the weighted centroid without a circle fit.
+    auto_disagree_px : float
+        For ``auto``: the circle's centre replaces the weighted centroid when they lie farther
+        apart than this, px.
     split_merged : bool
         Try to split blobs that look like two touching markers (distance-transform peaks).
     """
@@ -83,7 +93,9 @@ class DetectOptions:
     reject_below: float = 0.15
     coarse_factor: int = 4
     margin_px: int = 3
-    fit: CentroidFit = CentroidFit.WEIGHTED
+    fit: CentroidFit = CentroidFit.AUTO
+    auto_circularity: float = field(default=0.995, metadata={"range": POSITIVE})
+    auto_disagree_px: float = field(default=0.03, metadata={"range": NON_NEGATIVE})
     split_merged: bool = True
 
     def __post_init__(self) -> None:
@@ -375,7 +387,14 @@ def _kasa(pts: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def _fit_circle(pts: np.ndarray) -> np.ndarray | None:
-    """Circle centre (2,) through edge points, robust to an occluder's straight edge.
+    """Circle centre (2,) through edge points, robust to an occluder's straight edge (see
+    :func:`_fit_circle_radius`)."""
+    fit = _fit_circle_radius(pts)
+    return None if fit is None else fit[0]
+
+
+def _fit_circle_radius(pts: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """Circle centre (2,) and radius through edge points, robust to an occluder's edge.
 
     An algebraic (Kåsa) fit, then refits on the points within ``max(0.25 px, 2.5 × median)``
     of the circle, so that points on the edge of something hiding part of the marker drop
@@ -392,7 +411,7 @@ def _fit_circle(pts: np.ndarray) -> np.ndarray | None:
             break
         keep = new
         centre, r = _kasa(pts[keep])
-    return centre
+    return centre, r
 
 
 def _fit_ellipse(pts: np.ndarray) -> np.ndarray | None:
@@ -427,6 +446,22 @@ def _split_seeds(mask: np.ndarray) -> list[tuple[float, float, float]]:
     return kept if len(kept) >= 2 else []
 
 
+#: The background of a blob is this decile of the grey levels around it (capped at the
+#: threshold): on black it is the noise floor, the median's equal within the noise, and where a
+#: dim surface (skin, a sleeve) borders part of the marker it is that surface's level, so the
+#: surface's pixels in the blob's rim weigh nothing and do not pull the centre toward it.
+_BG_RANK = 9
+
+
+#: A circle fit's radius may exceed the blob's equivalent radius by this factor at most (a
+#: marker half covered still shows an arc of its rim; a larger circle is a failed fit).
+_MAX_RIM_GROWTH = 1.5
+
+#: For ``auto``: a blob whose surroundings span more than this share of its height (their
+#: upper and lower deciles) lies on an uneven background and is measured on its coverage.
+_UNEVEN = 0.05
+
+
 def _moments(w: np.ndarray):
     """Weight sum, centroid (x, y) and minor/major axis ratio of a weight patch (h, w)."""
     wx = w.sum(axis=0)
@@ -449,8 +484,41 @@ def _moments(w: np.ndarray):
     return s, cx, cy, ratio
 
 
+def _local_background(patch: np.ndarray, blobs: np.ndarray, fallback: float) -> np.ndarray:
+    """Each pixel's background (h, w): the grey level of the nearest pixel outside ``blobs``
+    (the blobs with their rims), so that a marker bordered by black on one side and by a dim
+    surface (skin) on the other has each rim pixel measured against its own side."""
+    import cv2
+
+    inside = blobs.astype(np.uint8)
+    if inside.all():
+        return np.full(patch.shape, fallback)
+    # Each outside pixel's level is the mean of the outside pixels within 2 px of it: local
+    # enough for an edge of skin, and five times less noisy than one pixel.
+    out = (1 - inside).astype(np.float64)
+    num = cv2.boxFilter(patch * out, -1, (5, 5), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    den = cv2.boxFilter(out, -1, (5, 5), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        patch = np.where(out > 0, num / den, patch)
+    _, labels = cv2.distanceTransformWithLabels(
+        inside, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    zero = np.flatnonzero(inside.reshape(-1) == 0)  # labelled 1, 2, ... in scan order
+    value = np.empty(len(zero) + 1)
+    value[0] = fallback
+    value[labels.reshape(-1)[zero]] = patch.reshape(-1)[zero]
+    return value[labels]
+
+
 def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, acc) -> None:
-    """Exact per-box measurement (all fits, merged-blob splitting); appends to ``acc``."""
+    """Exact per-box measurement (all fits, merged-blob splitting); appends to ``acc``.
+
+    Each blob is measured on its *coverage*: the share of each pixel the marker covers,
+    ``(grey − background) / (top − background)`` clipped to [0, 1], with each pixel's own
+    background (:func:`_local_background`) and ``top`` the blob's flat-topped level (its 90th
+    percentile). The weighted centre, the shape and the radius are the coverage's moments,
+    the circle and ellipse fits go through its half-coverage contour.
+    """
     import cv2
 
     cents, radii, peaks, areas, circs, merged = acc
@@ -464,10 +532,12 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
         if n <= 1:
             continue
         ph, pw = patch.shape
-        # Background: median of the patch's outer frame (outside the markers by construction).
+        # Background where no pixel outside the blobs is near: the upper decile of the
+        # patch's outer frame (outside the markers by construction).
         frame = np.sort(np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]]))
-        bg = min(float(frame[len(frame) // 2]), level)
-        above = np.maximum(patch - bg, 0.0)
+        bg = min(float(frame[_BG_RANK * len(frame) // 10]), level)
+        rims = cv2.dilate(mask, kernel).view(bool)
+        local = np.minimum(_local_background(patch, rims, bg), level)
         single = n == 2
         for k in range(1, n):
             bx, by, bw, bh, area = (int(v) for v in stats[k])
@@ -484,8 +554,12 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
             support = cv2.dilate(comp, kernel).view(bool)
             if not single:
                 support = support & ((lab == 0) | (lab == k))
-            w = above * support
-            peak = float(patch.max()) if single else float(patch[comp.view(bool)].max())
+            own = patch[comp.view(bool)]
+            peak = float(own.max())
+            top = float(np.percentile(own, 90))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cover = (patch - local) / np.maximum(top - local, 1e-12)
+            w = np.clip(cover, 0.0, 1.0) * support
             s, cx, cy, ratio = _moments(w)
             if s <= 0 or ratio < opt.reject_below:
                 continue
@@ -507,19 +581,28 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                         sj, cxj, cyj, rj = _moments(wj)
                         if sj > 0:
                             parts.append((cxj, cyj, sj, rj))
-            height = max(peak - bg, 1e-12)
             for cx_, cy_, s_, r_ in parts:
                 centre = np.array([cx_, cy_])
-                if opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1:
-                    half = bg + 0.5 * height
-                    pts = _edge_points(patch, half, support)
-                    fitted = (
-                        _fit_circle(pts) if opt.fit is CentroidFit.CIRCLE else (_fit_ellipse(pts))
-                    )
+                radius = np.sqrt(s_ / np.pi)
+                refit = opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1
+                if opt.fit is CentroidFit.AUTO:
+                    refit &= not is_merged
+                if refit:
+                    edge = cv2.dilate(support.view(np.uint8), np.ones((3, 3), np.uint8))
+                    pts = _edge_points(w, 0.5, edge.view(bool))
+                    if opt.fit is CentroidFit.ELLIPSE:
+                        fitted, fitted_r = _fit_ellipse(pts), radius
+                    else:
+                        fitted, fitted_r = _fit_circle_radius(pts) or (None, radius)
                     if fitted is not None and np.all(np.isfinite(fitted)):
-                        centre = fitted
+                        far = np.hypot(*(fitted - centre)) > opt.auto_disagree_px
+                        # The rim the circle follows gives the whole marker's radius, where
+                        # part of it is covered; never more than its support allows.
+                        if opt.fit is not CentroidFit.AUTO or far:
+                            centre = fitted
+                            radius = min(fitted_r, radius * _MAX_RIM_GROWTH)
                 cents.append((centre[0] + x0, centre[1] + y0))
-                radii.append(np.sqrt(s_ / height / np.pi))
+                radii.append(radius)
                 peaks.append(peak)
                 areas.append(area / len(parts))
                 circs.append(r_)
@@ -558,8 +641,8 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     strip = strip3.reshape(H, B * Sw)
     in_x = cols < widths[:, None]  # (B, Sw)
     inside = ((rows[:, None] < heights)[:, :, None] & in_x).reshape(H, B * Sw)
-    # Background: median (upper, for an even count) of each box's outer frame: top row,
-    # bottom row, and the left and right columns between them.
+    # Background: the upper decile (_BG_RANK) of each box's outer frame: top row, bottom row,
+    # and the left and right columns between them.
     inner = strip3[1 : H - 1]
     frame = np.concatenate(
         [strip3[0], strip3[heights - 1, bi], inner[:, :, 0].T, inner[:, bi, widths - 1].T], axis=1
@@ -569,7 +652,7 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     # float32 holds 8/16-bit and float32 grey levels exactly, and sorts fast; padding: +inf.
     frame = np.where(in_frame, frame, np.float32(np.inf))
     frame.sort(axis=1)
-    bgs = np.minimum(frame[bi, in_frame.sum(axis=1) // 2].astype(np.float64), level)
+    bgs = np.minimum(frame[bi, _BG_RANK * in_frame.sum(axis=1) // 10].astype(np.float64), level)
     mask = ((strip > level) & inside).view(np.uint8)
     # 16-bit labels when they cannot overflow (8-connected: ≤ ⌈H/2⌉·⌈W/2⌉ components), so
     # that cv2.dilate can grow them directly.
@@ -635,9 +718,15 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     ok &= (s0 > 0) & (ratio >= opt.reject_below)
     ok[0] = False
     is_merged = ratio < opt.min_circularity
-    if opt.split_merged:
-        redo[box_of[ok & is_merged]] = True
-        ok &= ~redo[box_of]
+    again = is_merged if opt.split_merged else np.zeros(n, bool)
+    if opt.fit is CentroidFit.AUTO:
+        # Not quite round, or on an uneven background (a dim surface beside the marker): the
+        # coverage measurement and the circle fit decide.
+        lo = frame[bi, in_frame.sum(axis=1) // 10].astype(np.float64)[box_of]
+        uneven = (bgs[box_of] - lo) > _UNEVEN * (peak - lo)
+        again = again | (ratio < opt.auto_circularity) | uneven
+    redo[box_of[ok & again]] = True
+    ok &= ~redo[box_of]
     k = np.flatnonzero(ok)
     b = box_of[k]
     height = np.maximum(peak[k] - bgs[b], 1e-12)
@@ -694,7 +783,7 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
     boxes = _coarse_regions(grey, level, opt.coarse_factor, opt.margin_px, pooled)
     acc = ([], [], [], [], [], [])
     fast = None
-    if opt.fit is CentroidFit.WEIGHTED and len(boxes):
+    if opt.fit in (CentroidFit.WEIGHTED, CentroidFit.AUTO) and len(boxes):
         fast, redo = _measure_boxes_fast(grey, boxes, level, opt)
         if redo.any():
             _measure_boxes(grey, boxes[redo], level, opt, acc)

@@ -53,15 +53,43 @@ class MatchOptions:
         Max RMS reprojection error of an accepted point, px.
     min_views : int
         Fewest cameras for a point (2 keeps points that two of four cameras see).
+    view_outlier_px : float
+        A point seen by three or more cameras leaves out its worst view while that view's
+        reprojection error is above this, px, and two views remain: the shifted centre of a
+        marker that skin or another marker partly covers, or another marker's blob.
+    oversize_ratio : float
+        A view whose blob is this many times the diameter the point's other views give (at
+        its depth) holds more than one marker, and is left out where two views remain.
+    two_view_size_ratio : float
+        A point of two views is kept only when the smaller of the diameters its two blobs
+        give at its depth is at least this share of the larger: two views cannot outvote
+        each other, and a blob that skin or another marker partly covers is the smaller.
+    two_view_max_residual_px : float
+        A point of two views is kept only up to this RMS reprojection error, px, or up to
+        ``_NOISE_FACTOR`` × the median residual of the points of three or more views matched
+        with it, when that is more (noisy footage): its views meet only along their epipolar
+        lines, so the residual sees half of what is wrong.
     """
 
     epipolar_tol_px: float = 2.0
     support_tol_px: float = 3.0
     max_residual_px: float = 2.0
     min_views: int = 2
+    view_outlier_px: float = 0.05
+    oversize_ratio: float = 1.25
+    two_view_size_ratio: float = 0.92
+    two_view_max_residual_px: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("epipolar_tol_px", "support_tol_px", "max_residual_px"):
+        for name in (
+            "epipolar_tol_px",
+            "support_tol_px",
+            "max_residual_px",
+            "view_outlier_px",
+            "oversize_ratio",
+            "two_view_size_ratio",
+            "two_view_max_residual_px",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be a positive number, got {v}")
@@ -360,49 +388,87 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
         return [FramePoints.empty(C) for _ in range(T)]
     # Global blob ids (into each camera's flat arrays), -1 where absent.
     G = np.where(H >= 0, H + np.stack([cams[c].offsets[tf] for c in range(C)], axis=1), -1)
-    # 3. Refine every hypothesis on its full support; drop the poorly fitting ones.
+    # 3. Refine every hypothesis on its full support. A view that disagrees with the others
+    # is left out while two remain (the hypothesis had three or more); then the poorly fitting
+    # hypotheses are dropped.
     obs_h = _gather_flat(cams, G)
     X, res = refine_points(P, f, obs_h, triangulate_dlt(P, obs_h))
+    X, res = _drop_outlier_views(P, f, obs_h, G, H, X, res, tf, T, opt.view_outlier_px)
     keep = np.isfinite(res) & (res <= opt.max_residual_px)
     tf, H, G, X, res = tf[keep], H[keep], G[keep], X[keep], res[keep]
     obs = obs_h[:, keep]  # (C, N, 2): each kept point's observations, for its ray residual
     n_views = (H >= 0).sum(axis=1)
-    # 4. Greedy acceptance per frame: most views, then smallest residual; blobs used once.
+    # 4. Greedy acceptance per frame: most views, then smallest residual; blobs used once. A
+    # hypothesis of three or more views whose blob in some camera is taken already (two
+    # markers in one blob there, or another marker's blob near this one's projection) is
+    # accepted without that view while two views remain, and the blob is *shared*.
     order = np.lexsort((res, -n_views, tf))
     capacity = [np.where(cb.merged, 2, 1).tolist() if has_merged else None for cb in cams]
     used = [[0] * len(cb.flat) for cb in cams]
+    shared = [np.zeros(len(cb.flat), bool) for cb in cams]
     rows = G.tolist()
-    chosen = []
+    nv = n_views.tolist()
+    chosen, trimmed = [], []
     for h in order.tolist():
         row = rows[h]
-        fits = True
+        taken = [
+            c
+            for c in range(C)
+            if row[c] >= 0 and used[c][row[c]] >= (capacity[c][row[c]] if has_merged else 1)
+        ]
+        if taken:
+            if nv[h] < 3 or nv[h] - len(taken) < 2:
+                continue
+            for c in taken:
+                shared[c][row[c]] = True
+                row[c] = -1
+            trimmed.append(h)
         for c in range(C):
-            g = row[c]
-            if g >= 0 and used[c][g] >= (capacity[c][g] if has_merged else 1):
-                fits = False
-                break
-        if fits:
-            for c in range(C):
-                if row[c] >= 0:
-                    used[c][row[c]] += 1
-            chosen.append(h)
+            if row[c] >= 0:
+                used[c][row[c]] += 1
+        chosen.append(h)
+    if trimmed:
+        t = np.asarray(trimmed, dtype=np.int64)
+        G[t] = np.asarray([rows[h] for h in trimmed], dtype=np.int64)
+        H[t] = np.where(G[t] >= 0, H[t], -1)
+        obs[:, t] = _gather_flat(cams, G[t])
+        X[t], res[t] = refine_points(P, f, obs[:, t], triangulate_dlt(P, obs[:, t]))
     chosen = np.asarray(chosen, dtype=np.int64)
     tf, H, G, X, res = tf[chosen], H[chosen].copy(), G[chosen].copy(), X[chosen], res[chosen]
     obs = obs[:, chosen]
-    # 5. Views from merged blobs are less accurate: leave them out where enough others remain.
-    if has_merged and len(H):
-        is_m = np.zeros(H.shape, bool)
+    # 5. Views that hold more than this marker are less accurate: blobs flagged as merged,
+    # blobs two points share, and blobs far larger than the point's other views say. They are
+    # left out where enough clean views remain.
+    if len(H):
+        suspect = np.zeros(H.shape, bool)
         for c in range(C):
             s = G[:, c] >= 0
-            is_m[s, c] = cams[c].merged[G[s, c]]
-        clean = ((H >= 0) & ~is_m).sum(axis=1)
-        redo = is_m.any(axis=1) & (clean >= opt.min_views)
+            suspect[s, c] = shared[c][G[s, c]] | (cams[c].merged[G[s, c]] if has_merged else False)
+        suspect |= _oversize_views(P, f, X, G, cams, opt.oversize_ratio)
+        clean = ((H >= 0) & ~suspect).sum(axis=1)
+        redo = suspect.any(axis=1) & (clean >= opt.min_views)
         if redo.any():
-            H[redo] = np.where(is_m[redo], -1, H[redo])
-            G[redo] = np.where(is_m[redo], -1, G[redo])
+            H[redo] = np.where(suspect[redo], -1, H[redo])
+            G[redo] = np.where(suspect[redo], -1, G[redo])
             obs_r = _gather_flat(cams, G[redo])
             X[redo], res[redo] = refine_points(P, f, obs_r, triangulate_dlt(P, obs_r))
             obs[:, redo] = obs_r
+    # 6. Two views must agree on the marker's size, and their rays must nearly meet.
+    if len(H):
+        two = (H >= 0).sum(axis=1) == 2
+        if two.any():
+            d = _view_diameters(P, f, X[two], G[two], cams)
+            d = np.sort(np.where(np.isnan(d), np.inf, d), axis=1)[:, :2]  # smaller first
+            known = np.isfinite(d).all(axis=1)  # without radii there is nothing to compare
+            agree = ~known | (d[:, 0] >= opt.two_view_size_ratio * np.where(known, d[:, 1], 0))
+            typical = _frame_medians(tf[~two], res[~two], T)[tf[two]]
+            tol = np.fmin(
+                np.fmax(opt.two_view_max_residual_px, _NOISE_FACTOR * typical),
+                opt.max_residual_px,
+            )
+            ok = np.ones(len(H), bool)
+            ok[two] = agree & (res[two] <= tol)
+            tf, H, G, X, res, obs = tf[ok], H[ok], G[ok], X[ok], res[ok], obs[:, ok]
     diam = _diameters_flat(P, f, X, G, cams)
     res_mm = ray_residual_mm(P, obs, X)  # over exactly the views kept
     bounds = np.searchsorted(tf, np.arange(T + 1))
@@ -410,6 +476,91 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
         FramePoints(X[a:b], res[a:b], H[a:b], diam[a:b], res_mm[a:b])
         for a, b in pairwise(bounds.tolist())
     ]
+
+
+#: A view is an outlier only beyond this many times the median view error of the frames
+#: matched together (noisy footage), whatever ``MatchOptions.view_outlier_px``.
+_NOISE_FACTOR = 4.0
+
+
+def _frame_medians(frame: np.ndarray, values: np.ndarray, n_frames: int) -> np.ndarray:
+    """(n_frames,) median of ``values`` per frame (``frame`` the frame of each value; NaN
+    values ignored), NaN for a frame without values."""
+    ok = np.isfinite(values)
+    frame, values = frame[ok], values[ok]
+    out = np.full(n_frames, np.nan)
+    if values.size == 0:
+        return out
+    order = np.lexsort((values, frame))
+    frame, values = frame[order], values[order]
+    start = np.searchsorted(frame, np.arange(n_frames))
+    stop = np.searchsorted(frame, np.arange(n_frames), side="right")
+    has = stop > start
+    lo, hi = start + (stop - start - 1) // 2, start + (stop - start) // 2
+    out[has] = 0.5 * (values[lo[has]] + values[hi[has]])
+    return out
+
+
+def _drop_outlier_views(P, f, obs, G, H, X, res, frame, n_frames: int, tol_px: float):
+    """Leave out, point by point, the worst view while its reprojection error exceeds
+    ``tol_px`` (or ``_NOISE_FACTOR`` × the median view error of the frame set's points of
+    three or more views, when that is more: noisy footage keeps its views) and the point keeps
+    two views (from three or more); ``obs``, ``G`` and ``H`` are updated in place. Returns the
+    refined points and residuals. Each frame set is treated on its own."""
+    from calib.triangulate import reprojection_errors_px
+
+    X, res = X.copy(), res.copy()
+    tol = np.full(len(X), float(tol_px))
+    many = np.flatnonzero(((G >= 0).sum(axis=1) >= 3) & (res <= 2.0))
+    if many.size:
+        e = reprojection_errors_px(P, f, obs[:, many], X[many])  # (C, n)
+        typical = _frame_medians(np.broadcast_to(frame[many], e.shape).ravel(), e.ravel(), n_frames)
+        tol = np.fmax(tol, _NOISE_FACTOR * typical[frame])
+    for _ in range(P.shape[0] - 2):
+        nv = (G >= 0).sum(axis=1)
+        cand = np.flatnonzero(nv >= 3)
+        if cand.size == 0:
+            break
+        e = reprojection_errors_px(P, f, obs[:, cand], X[cand])  # (C, n)
+        e = np.where(np.isfinite(e), e, -np.inf)
+        worst = np.argmax(e, axis=0)
+        bad = e[worst, np.arange(cand.size)] > tol[cand]
+        if not bad.any():
+            break
+        idx, cw = cand[bad], worst[bad]
+        G[idx, cw] = -1
+        H[idx, cw] = -1
+        obs[cw, idx] = np.nan
+        X[idx], res[idx] = refine_points(P, f, obs[:, idx], triangulate_dlt(P, obs[:, idx]))
+    return X, res
+
+
+def _view_diameters(P, focal_px, X, G, cams) -> np.ndarray:
+    """(n, C) marker diameter each view's blob radius gives at the point's depth, mm (NaN
+    where the camera did not contribute or radii are unknown)."""
+    d = np.full(G.shape, np.nan)
+    if len(X) == 0 or any(cb.radius is None for cb in cams):
+        return d
+    depth = X @ P[:, 2, :3].T + P[None, :, 2, 3]  # (n, C)
+    for c, cb in enumerate(cams):
+        s = G[:, c] >= 0
+        d[s, c] = 2.0 * cb.radius[G[s, c]] * depth[s, c] / focal_px[c]
+    return d
+
+
+def _oversize_views(P, focal_px, X, G, cams, ratio: float) -> np.ndarray:
+    """(n, C) bool: views whose blob is over ``ratio`` × the median of the point's views."""
+    d = _view_diameters(P, focal_px, X, G, cams)
+    seen = np.isfinite(d)
+    out = np.zeros(G.shape, bool)
+    if not seen.any():
+        return out
+    many = seen.sum(axis=1) >= 3  # with two views, which of them is the odd one is unknown
+    if many.any():
+        with np.errstate(invalid="ignore"):
+            med = np.nanmedian(d[many], axis=1)
+            out[many] = d[many] > ratio * med[:, None]
+    return out
 
 
 def _gather_flat(cams: Sequence[_CameraBlobs], G: np.ndarray) -> np.ndarray:
@@ -422,12 +573,6 @@ def _gather_flat(cams: Sequence[_CameraBlobs], G: np.ndarray) -> np.ndarray:
 
 
 def _diameters_flat(P, focal_px, X, G, cams) -> np.ndarray:
-    if len(X) == 0 or any(cb.radius is None for cb in cams):
-        return np.full(len(X), np.nan)
-    depth = X @ P[:, 2, :3].T + P[None, :, 2, 3]  # (n, C)
-    d = np.full(G.shape, np.nan)
-    for c, cb in enumerate(cams):
-        s = G[:, c] >= 0
-        d[s, c] = 2.0 * cb.radius[G[s, c]] * depth[s, c] / focal_px[c]
+    d = _view_diameters(P, focal_px, X, G, cams)
     cnt = np.isfinite(d).sum(axis=1)
     return np.where(cnt > 0, np.nansum(d, axis=1) / np.maximum(cnt, 1), np.nan)

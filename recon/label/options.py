@@ -170,7 +170,7 @@ class LabelOptions:
     reid_ambiguity_ratio: float = 0.5
     ambiguity: float = 4.0
     min_diameter_ratio: float = 0.85
-    min_diameter_ratio_two_views: float = 0.9
+    min_diameter_ratio_two_views: float = 0.95
     reliable_min_views: int = 3
     reliable_diameter_frac: float = 0.1
     diameter_prior_range: tuple[float, float] = (0.7, 1.4)

@@ -112,11 +112,13 @@ def _scene(rng, size_wh, n, radii=(1.5, 7.0), **kw):
 @pytest.mark.parametrize(
     "dtype,value", [(np.uint8, 230.0), (np.uint16, 60000.0), (np.float32, 1.0)]
 )
-def test_strip_pass_equals_per_box_measurement(rng, dtype, value):
-    """The all-boxes-at-once pass gives what the per-box exact pass gives (border blobs too)."""
+def test_strip_pass_agrees_with_per_box_coverage(rng, dtype, value):
+    """On an even background the all-boxes-at-once pass (background-subtracted weights) and
+    the per-box pass (coverage with each pixel's own background) find the same blobs, and
+    measure them alike within the noise (border blobs too)."""
     from recon.detect import _coarse_regions, _measure_boxes, _measure_boxes_fast
 
-    opt = DetectOptions(split_merged=False)
+    opt = DetectOptions(split_merged=False, fit="weighted")
     for size in [(320, 256), (203, 161)]:
         img = _scene(
             rng,
@@ -136,9 +138,18 @@ def test_strip_pass_equals_per_box_measurement(rng, dtype, value):
         key = np.lexsort((fast[0][:, 0], fast[0][:, 1]))
         ref = np.asarray(acc[0])
         ref_key = np.lexsort((ref[:, 0], ref[:, 1]))
-        np.testing.assert_allclose(fast[0][key], ref[ref_key], atol=1e-9)
-        for got, want in zip(fast[1:], acc[1:], strict=True):
+        got_xy, want_xy = fast[0][key], ref[ref_key]
+        # Away from the border (a disc the border cuts has no right centre to agree on).
+        inner = np.all((want_xy > 10) & (want_xy < np.array(size) - 11), axis=1)
+        assert inner.sum() > 10
+        np.testing.assert_allclose(got_xy[inner], want_xy[inner], atol=0.05)
+        radius, want_radius = fast[1][key], np.asarray(acc[1])[ref_key]
+        np.testing.assert_allclose(radius[inner], want_radius[inner], rtol=0.03, atol=0.05)
+        for got, want in zip(fast[2:4], acc[2:4], strict=True):  # peak, area: exact
             np.testing.assert_allclose(got[key], np.asarray(want, float)[ref_key], atol=1e-9)
+        circ, want_circ = fast[4][key], np.asarray(acc[4])[ref_key]
+        np.testing.assert_allclose(circ[inner], want_circ[inner], atol=0.03)
+        np.testing.assert_array_equal(fast[5][key], np.asarray(acc[5])[ref_key])
 
 
 def test_word_coarse_pass_equals_general_pass(rng):

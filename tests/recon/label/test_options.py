@@ -36,7 +36,7 @@ def test_defaults():
         "reid_ambiguity_ratio": 0.5,
         "ambiguity": 4.0,
         "min_diameter_ratio": 0.85,
-        "min_diameter_ratio_two_views": 0.9,
+        "min_diameter_ratio_two_views": 0.95,
         "reliable_min_views": 3,
         "reliable_diameter_frac": 0.1,
         "diameter_prior_range": (0.7, 1.4),
