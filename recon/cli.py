@@ -112,7 +112,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def add_detection_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--threshold`` and ``--workers``, the blob detection of every command that detects."""
+    """``--threshold``, ``--centroid-fit`` and ``--workers``, the blob detection of every
+    command that detects."""
     from jcor.options import add_option
     from recon.detect import DetectOptions
     from recon.options import ReconOptions
@@ -125,6 +126,15 @@ def add_detection_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         metavar="GREY",
         help="blob threshold grey level (default: automatic per image)",
+    )
+    add_option(
+        parser,
+        "--centroid-fit",
+        DetectOptions,
+        "fit",
+        help="blob centres: auto (the weighted centroid, or a circle through the rim of a "
+        "marker that skin or another marker partly covers), weighted, circle or ellipse for "
+        "every blob",
     )
     add_option(
         parser, "--workers", ReconOptions, "workers", metavar="N", help="parallel detection workers"
@@ -207,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
         check_writable_layout(path, markerset.markers, rate_hz=args.rate_hz or 120.0)
     initial, frame = (None, 0) if args.labels is None else _labels(args.labels)
     options = ReconOptions(
-        detect=DetectOptions(threshold=args.threshold),
+        detect=DetectOptions(threshold=args.threshold, fit=args.fit),
         max_gap_frames=args.max_gap_frames,
         rigid_fill=args.rigid_fill,
         fill_tolerance_mm=args.fill_tolerance_mm,

@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     cap = open_capture(args.capture, rig.names, timestamps=args.timestamps)
     rate = args.rate_hz or rig.metadata.frame_rate_hz or frame_rate_hz(cap) or 120.0
     opt = ReconOptions(
-        detect=DetectOptions(threshold=args.threshold),
+        detect=DetectOptions(threshold=args.threshold, fit=args.fit),
         workers=args.workers,
         progress=not args.no_progress,
         blob_step_px=args.blob_step_px,

@@ -102,8 +102,9 @@ class ValidationOptions:
         Let the wand bundle adjustment refine focal length and distortion. Off by default:
         with a wand waved through a small volume, focal length and depth trade off.
     centroid_fit : CentroidFit
-        The trials' blob centroid: ``weighted`` (best for whole markers) or ``circle`` /
-        ``ellipse`` (robust to markers the skin half hides).
+        The trials' blob centroid: ``auto`` (the weighted centroid, or a circle through the
+        rim of a marker that skin or another marker partly covers), ``weighted`` (every blob,
+        best for whole markers) or ``circle`` / ``ellipse`` (every blob).
     unsynced_refine_all : bool
         In the chain of unsynchronised cameras, the wand bundle adjustment refines every
         intrinsic: focal length, principal point and distortion. Their board intrinsics come
@@ -139,7 +140,7 @@ class ValidationOptions:
     calibration: CalibrationTarget = CalibrationTarget.WAND
     fix_k3: bool = True
     refine_intrinsics: bool = False
-    centroid_fit: CentroidFit = CentroidFit.WEIGHTED
+    centroid_fit: CentroidFit = CentroidFit.AUTO
     unsynced_refine_all: bool = True
     pose_free_rounds: int = field(default=3, metadata={"range": at_least(0)})
     sync_rounds: int = field(default=8, metadata={"range": at_least(1)})

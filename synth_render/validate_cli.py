@@ -33,8 +33,8 @@ def add_common(parser: argparse.ArgumentParser, *, trials: int | None = None) ->
         "--centroid-fit",
         ValidationOptions,
         "centroid_fit",
-        help="blob centroid for the trials: weighted for whole markers, or circle/ellipse, "
-        "robust to markers the skin half hides",
+        help="blob centroid for the trials: auto (weighted, or a circle through the rim of a "
+        "partly covered marker), weighted, circle or ellipse for every blob",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
