@@ -86,15 +86,17 @@ def render_frames(
     *,
     progress: bool = False,
     glints=(),
+    frames: range | None = None,
 ) -> int:
-    """Render every frame of ``bodies`` through ``rig`` into ``folder/<camera>/NNNNNN.png``,
-    with ``glints`` (:class:`synth_render.defects.Glint`) drawn over each frame."""
+    """Render every frame of ``bodies`` (or those of ``frames``) through ``rig`` into
+    ``folder/<camera>/NNNNNN.png``, with ``glints`` (:class:`synth_render.defects.Glint`)
+    drawn over each frame. Returns the number of frames of ``bodies``."""
     from synth_render.defects import add_glints
     from synth_render.render import RigRenderer
     from synth_render.sensor import expose
 
     with RigRenderer(rig, bodies, scene.render) as renderer:
-        frames = range(renderer.n_frames)
+        frames = range(renderer.n_frames) if frames is None else frames
         if progress:
             from tqdm import tqdm
 
@@ -219,6 +221,7 @@ def render_capture(
     *,
     progress: bool = False,
     preview: bool = False,
+    trial_frames: range | None = None,
 ) -> CaptureOutput:
     """Render ``scene`` into ``out_dir`` (see the module docstring for the layout).
 
@@ -233,6 +236,9 @@ def render_capture(
         Progress bars on the frame loops.
     preview : bool
         Also write ``preview.png``, a contact sheet of the cameras' first trial frame.
+    trial_frames : range, optional
+        Render only these frames of the trial (their files keep the trial's frame numbers;
+        the truth covers the whole trial): a window of a long trial for a test.
     """
     from calib.rigfile import write_rig
     from synth_render.rig_generator import make_rig
@@ -311,6 +317,7 @@ def render_capture(
             streams["sensor"],
             progress=progress,
             glints=stray.glints,
+            frames=trial_frames,
         )
         stray_world = stray.world_positions(centre)
         paths["trial"] = root / "trial"

@@ -21,3 +21,13 @@ def shared_data() -> Path:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20041406)
+
+
+@pytest.fixture(scope="session")
+def gl_context() -> None:
+    """Skip (saying why) a rendering test where no offscreen OpenGL context exists."""
+    from synth_render.render import context_available
+
+    ok, why = context_available()
+    if not ok:
+        pytest.skip(f"no offscreen OpenGL context: {why}")

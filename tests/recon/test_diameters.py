@@ -22,15 +22,6 @@ FINGER = ("MCP3", "MCP2", "PIP2", "DIP2", "TIP2")
 WRIST = ("RWRA", "RWRB")
 
 
-@pytest.fixture(scope="session")
-def gl_context() -> None:
-    from synth_render.render import context_available
-
-    ok, why = context_available()
-    if not ok:
-        pytest.skip(f"no offscreen OpenGL context: {why}")
-
-
 def _render(root, finger_mm: float, wrist_mm: float, *, skin: bool = False):
     """A 40-frame trial of four 640×512 cameras; returns (trial folder, rig, truth)."""
     from calib.rigfile import read_rig
