@@ -74,6 +74,14 @@ class LabelOptions:
         A track that begins within ``reid_max_gap_frames`` of where a marker was lost takes
         that marker's label when it starts within ``reid_gate_mm + reid_gate_per_frame_mm ×
         gap`` of the marker's constant-velocity prediction (continuity re-identification).
+    trajectory_max_gap_frames, trajectory_tol_mm, trajectory_accel_mm : int, float, float
+        A track that begins within ``trajectory_max_gap_frames`` frames after one of a
+        marker's tracks ends (or ends that close before one begins) may take that marker's
+        label only when its first (last) point lies within ``trajectory_tol_mm +
+        trajectory_accel_mm × gap²`` of the marker's constant-velocity prediction from that
+        track's last (first) two samples: a marker does not jump, so a fingertip curled to
+        where its finger's middle marker just was is not that marker. 0 frames: no such
+        check.
     reid_ambiguity_ratio : float
         ... and when its distance to that prediction is at most this fraction of its
         distance to any other prediction and of any other new track's distance to it.
@@ -168,6 +176,9 @@ class LabelOptions:
     reid_gate_mm: float = 4.0
     reid_gate_per_frame_mm: float = 1.0
     reid_ambiguity_ratio: float = 0.5
+    trajectory_max_gap_frames: int = 10
+    trajectory_tol_mm: float = 10.0
+    trajectory_accel_mm: float = 2.0
     ambiguity: float = 4.0
     min_diameter_ratio: float = 0.85
     min_diameter_ratio_two_views: float = 0.95
@@ -234,6 +245,8 @@ class LabelOptions:
             "size_weight",
             "reid_gate_mm",
             "reid_gate_per_frame_mm",
+            "trajectory_tol_mm",
+            "trajectory_accel_mm",
             "ambiguity",
             "reliable_diameter_frac",
             "chain_tol_mm",
@@ -258,6 +271,7 @@ class LabelOptions:
             "min_two_view_track_frames",
             "max_track_attempts",
             "reid_max_gap_frames",
+            "trajectory_max_gap_frames",
         ):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be ≥ 0, got {getattr(self, name)}")

@@ -5,7 +5,9 @@ Two cues must agree (or only one speak): *continuity* (:func:`reidentify_by_moti
 lost just before, whose constant-velocity prediction is near where the track starts, and
 clearly nearer than any alternative) and *geometry* (the frame fit with the labelled tracks
 held fixed, leaving an ambiguous finger chain for a later frame). :func:`sweep` runs both
-forward from the key frame to the end, then backward to the start.
+forward from the key frame to the end, then backward to the start. Neither cue may give a
+track a label that breaks the marker's own trajectory (a track beginning tens of millimetres
+from where that marker's track ended a frame before).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from collections.abc import Collection
 import numpy as np
 
 from recon.label.state import LabelState, Trial
-from recon.label.trackfit import fit_tracks_at, may_take, overlaps
+from recon.label.trackfit import breaks_trajectory, fit_tracks_at, may_take, overlaps
 
 __all__ = ["displace", "reidentify_by_motion", "sweep"]
 
@@ -121,8 +123,11 @@ def sweep(trial: Trial, state: LabelState) -> LabelState:
 
     A track is tried at its first ``max_track_attempts`` frames, then every
     ``retry_every_frames`` frames. It takes the label both cues give, or the one cue that
-    speaks; when they disagree it waits. A label held by overlapping short fragments may be
-    taken from them (:func:`displace`).
+    speaks; when they disagree it waits. A label the track's start (or end) could not reach
+    from where the marker's own neighbouring track was is never taken
+    (:func:`recon.label.trackfit.breaks_trajectory`): e.g. a fingertip curled to where its
+    finger's middle marker was a frame before. A label held by overlapping short fragments
+    may be taken from them (:func:`displace`).
     """
     tracks, opt = trial.tracks, trial.options
     T, K, M = tracks.n_frames, tracks.n_tracks, trial.n_markers
@@ -152,7 +157,7 @@ def sweep(trial: Trial, state: LabelState) -> LabelState:
             choice = m if g < 0 else (g if m < 0 or m == g else -1)
             if choice < 0:
                 continue
-            if (k, choice) in state.banned:
+            if (k, choice) in state.banned or breaks_trajectory(trial, state, k, choice):
                 continue
             if not overlaps(tracks, k, choice, state.track_label, opt.max_overlap_frames):
                 state = state.with_labels({k: choice})
