@@ -38,14 +38,17 @@ a new state:
 3. *re-identification* (:mod:`recon.label.reid`): a sweep forward from the key frame, then
    backward, carries labels along the tracks and labels every track that starts later (a
    marker reappearing after a gap) from continuity and from the fit with the labelled markers
-   held fixed;
+   held fixed. Neither may give a track a label its start cannot continue from the marker's
+   own neighbouring track (a marker does not jump tens of millimetres between frames);
 4. *assembly* (:mod:`recon.label.assemble`): the labelled samples per frame and marker,
    without partly hidden markers (below a fraction of the marker's own learned diameter) and
    frames where a marker has two tracks;
 5. *finger geometry* (:mod:`recon.label.plausibility`): the range of every distance between
-   two markers of one finger is learnt over the reliable samples; the finger tracks off the
-   key frame are labelled again under it, so a neighbour's point, a ghost, or a tip whose
-   middle markers are hidden cannot take a label that breaks a distance;
+   two markers of one finger, and from each hand marker off the finger's chain to the
+   finger's first marker past the knuckle, is learnt over the reliable samples; the finger
+   tracks off the key frame are labelled again under it, so a neighbour's point, a ghost, a
+   tip whose middle markers are hidden, or a tip curled to its middle marker's distance
+   from the knuckle cannot take a label that breaks a distance;
 6. *chain check*: samples that still break a range are refuted; a track refuted in most of
    its frames loses its label and the sweep runs again;
 7. *ghosts*: short finger tracks only two cameras see are left out, as are refuted samples.

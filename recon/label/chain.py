@@ -5,15 +5,16 @@ points (or none) to the chain's unlabelled markers is scored by :func:`chain_cos
 :func:`label_chain` takes the cheapest. The cost keeps the template's link lengths, keeps
 each marker near its finger's flexion plane (its sideways offset in the hand frame changes
 little as the finger flexes, while its position in that plane is only a weak prior), and
-wants every joint to turn palmar; learned distance ranges, when given, reject assignments
-that break them.
+wants every joint to turn palmar; learned distance ranges (between the chain's markers, and
+from the hand markers off the chain to them), when given, reject assignments that break
+them.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,7 +46,11 @@ class ChainProblem:
     links : tuple of (int, int, float)
         Neighbouring markers and their template distance at the fitted scale, mm.
     pairs : tuple of (int, int, float, float, float)
-        Marker pairs with a learned distance range: (a, b, lo, hi, slack), mm.
+        Marker pairs with a learned distance range: (a, b, lo, hi, slack), mm; a is a hand
+        marker off the chain (one of ``anchors``) or, like b, a marker of the chain.
+    anchors : Mapping[int, int]
+        Hand marker -> point for the labelled hand markers off the chain that a learned
+        range ties to a marker of the chain (e.g. the wrist markers to PIP2).
     """
 
     points: np.ndarray
@@ -61,6 +66,7 @@ class ChainProblem:
     predicted: np.ndarray  # (M, 3) template positions placed by the hand fit
     template_lateral: np.ndarray  # (M,) hand-frame z of the template markers
     marker_diameters_mm: np.ndarray  # (M,)
+    anchors: Mapping[int, int] = field(default_factory=dict)
 
 
 def chain_problem(
@@ -100,6 +106,20 @@ def chain_problem(
         for a, b in itertools.combinations(chain, 2)
         if pair_ranges and (a, b) in pair_ranges
     )
+    # Hand markers off the chain with a learned distance to a chain marker: a fingertip
+    # curled under the knuckle, as far from it as the finger's middle marker, is much nearer
+    # the wrist than that marker ever is.
+    anchors = {}
+    hand_pairs = []
+    for h in markerset.hand_indices:
+        h = int(h)
+        if h in chain or not (labels == h).any():
+            continue
+        for f in chain:
+            if pair_ranges and (h, f) in pair_ranges:
+                anchors[h] = int(np.nonzero(labels == h)[0][0])
+                hand_pairs.append((h, f, *pair_ranges[(h, f)], opt.hand_range_tol_mm))
+    pairs = pairs + tuple(hand_pairs)
     return ChainProblem(
         points=points,
         diameters_mm=diameters_mm,
@@ -114,6 +134,7 @@ def chain_problem(
         predicted=pose.place(tmpl),
         template_lateral=tmpl[:, 2],
         marker_diameters_mm=markerset.diameters_mm,
+        anchors=anchors,
     )
 
 
@@ -123,7 +144,7 @@ def chain_cost(problem: ChainProblem, combo: Sequence[int], options: LabelOption
     more than 90°. Costs are in squared-σ units."""
     opt = options
     P = problem.points
-    assign = dict(problem.where)
+    assign = {**problem.anchors, **problem.where}
     assign.update({m: c for m, c in zip(problem.missing, combo, strict=True) if c >= 0})
     cost = 0.0
     for a, b, length in problem.links:

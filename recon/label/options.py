@@ -145,6 +145,12 @@ class LabelOptions:
         The same slack for neighbouring markers when labelling, and for every pair in the
         final per-frame check of the labelled samples (looser: the learned ranges cover only
         the flexion seen with the whole finger in view).
+    hand_range_tol_mm : float
+        Slack of the learned distance ranges from the hand markers off a finger's chain to
+        the finger's first marker past the knuckle (e.g. the wrist markers to PIP2), in the
+        frame fits and in the final check: the ranges miss the deepest flexion, where that
+        marker is seen by two cameras only, by up to ~12 mm, while a fingertip curled under
+        the knuckle is 25 mm or more nearer the wrist.
     refute_track_fraction : float
         A track whose samples the final check refutes in more than this fraction of its
         frames loses its label, and the fingers are labelled again without it.
@@ -194,6 +200,7 @@ class LabelOptions:
     max_overlap_frames: int = 10
     chain_tol_mm: float = 2.5
     chain_check_tol_mm: float = 5.0
+    hand_range_tol_mm: float = 15.0
     refute_track_fraction: float = 0.5
     min_two_view_track_frames: int = 3
 
@@ -251,6 +258,7 @@ class LabelOptions:
             "reliable_diameter_frac",
             "chain_tol_mm",
             "chain_check_tol_mm",
+            "hand_range_tol_mm",
         ):
             if not getattr(self, name) >= 0:
                 unit = " mm" if name.endswith("_mm") else ""

@@ -2,10 +2,12 @@
 
 - *partly hidden markers* (:func:`partly_hidden`): points much smaller than a marker (skin or
   another marker covers part of the disc, so the centroid is millimetres off) take no label;
-- *learned finger geometry* (:func:`chain_ranges`, :func:`chain_check`): the range of every
-  distance between two markers of one finger is learnt from the reliable samples of the
-  trial; samples that break a range are refuted, and a track refuted in most of its frames
-  loses its label (:func:`refute_tracks`);
+- *learned finger geometry* (:func:`chain_ranges`, :func:`hand_ranges`, :func:`chain_check`):
+  the range of every distance between two markers of one finger, and from each hand marker
+  off its chain to the finger's first marker past the knuckle (e.g. PIP2 to the wrist
+  markers, which a fingertip curled under the knuckle comes much nearer to), is learnt from
+  the reliable samples of the trial; samples that break a range are refuted, and a track
+  refuted in most of its frames loses its label (:func:`refute_tracks`);
 - *ghosts* (:func:`drop_ghosts`): short finger tracks only two cameras ever see.
 """
 
@@ -26,6 +28,8 @@ __all__ = [
     "chain_ranges",
     "drop_ghosts",
     "forget_finger_labels",
+    "hand_pairs",
+    "hand_ranges",
     "partly_hidden",
     "refute_tracks",
 ]
@@ -51,11 +55,7 @@ def chain_ranges(
     none."""
     opt, ms = trial.options, trial.markerset
     p_lo, p_hi = opt.range_percentiles
-    ok = out.views >= opt.reliable_min_views
-    d = out.diameter
-    dm = (ms.diameters_mm if reference_mm is None else np.asarray(reference_mm, float))[None]
-    ok &= ~np.isfinite(d) | (np.abs(d - dm) <= opt.reliable_diameter_frac * dm)
-    ok &= np.isfinite(out.positions[..., 0])
+    ok = _reliable(trial, out, reference_mm)
     ranges = {}
     for chain in ms.chain_indices.values():
         chain = list(chain)
@@ -72,31 +72,92 @@ def chain_ranges(
     return ranges
 
 
+def hand_ranges(
+    trial: Trial, out: Assembled, reference_mm: np.ndarray | None = None
+) -> dict[tuple[int, int], tuple[float, float]]:
+    """(lo, hi) mm of the distance from each hand marker h off a finger's chain to the
+    chain's first marker past the knuckle (f, e.g. PIP2), keyed (h, f), over the frames where
+    h, the knuckle and f are reliable (as in :func:`chain_ranges`): the ``range_percentiles``
+    of the distance. That marker moves with one joint only and is seldom hidden, so its
+    reliable frames cover nearly all its motion (the distal markers' cover only the flexion
+    seen with the whole finger in view, too little for a range). Pairs with fewer than
+    ``min_range_frames`` such frames get none."""
+    opt, ms = trial.options, trial.markerset
+    p_lo, p_hi = opt.range_percentiles
+    ok = _reliable(trial, out, reference_mm)
+    ranges = {}
+    for chain in ms.chain_indices.values():
+        chain = [int(m) for m in chain]
+        if len(chain) < 2:
+            continue
+        f = chain[1]
+        for h in (int(h) for h in ms.hand_indices):
+            if h in chain:
+                continue
+            full = ok[:, chain[:2]].all(axis=1) & ok[:, h]
+            if full.sum() < opt.min_range_frames:
+                continue
+            dist = np.linalg.norm(out.positions[full, h] - out.positions[full, f], axis=1)
+            ranges[(h, f)] = (float(np.percentile(dist, p_lo)), float(np.percentile(dist, p_hi)))
+    return ranges
+
+
+def _reliable(trial: Trial, out: Assembled, reference_mm: np.ndarray | None) -> np.ndarray:
+    """(T, M) bool: samples seen by ≥ ``reliable_min_views`` cameras whose diameter is within
+    ``reliable_diameter_frac`` of ``reference_mm`` (or unknown)."""
+    opt, ms = trial.options, trial.markerset
+    ok = out.views >= opt.reliable_min_views
+    d = out.diameter
+    dm = (ms.diameters_mm if reference_mm is None else np.asarray(reference_mm, float))[None]
+    ok &= ~np.isfinite(d) | (np.abs(d - dm) <= opt.reliable_diameter_frac * dm)
+    return ok & np.isfinite(out.positions[..., 0])
+
+
+def hand_pairs(
+    chain, markerset: MarkerSet, ranges: Mapping[tuple[int, int], tuple[float, float]]
+) -> list[tuple[int, int]]:
+    """The (hand marker, finger marker) pairs of ``chain`` with a learned range."""
+    chain = [int(m) for m in chain]
+    return [
+        (int(h), f)
+        for f in chain
+        for h in markerset.hand_indices
+        if int(h) not in chain and (int(h), f) in ranges
+    ]
+
+
 def chain_check(
     positions: np.ndarray,
     ranges: Mapping[tuple[int, int], tuple[float, float]],
     markerset: MarkerSet,
     tol_mm: float,
+    hand_tol_mm: float | None = None,
 ) -> np.ndarray:
     """(T, M) bool: finger samples of ``positions`` (T, M, 3) whose distances to the other
-    markers of their finger leave the learned ``ranges`` by more than ``tol_mm``. Per frame,
-    the marker with the most violations goes first (the most distal on a tie; never the
-    knuckle, a hand marker), until the rest agree."""
+    markers of their finger leave the learned ``ranges`` by more than ``tol_mm``, or whose
+    distances to the hand markers off the chain (:func:`hand_ranges`) leave theirs by more
+    than ``hand_tol_mm`` (default ``tol_mm``). Per frame, the marker with the most
+    violations goes first (the most distal on a tie; never a hand marker such as the
+    knuckle), until the rest agree."""
     T, M = positions.shape[:2]
     refuted = np.zeros((T, M), bool)
     if not ranges:
         return refuted
+    hand_tol = tol_mm if hand_tol_mm is None else hand_tol_mm
     hand = set(markerset.hand_indices.tolist())
     seen = np.isfinite(positions[..., 0])
     for chain in markerset.chain_indices.values():
         pairs = [(a, b) for a, b in itertools.combinations(chain, 2) if (a, b) in ranges]
+        n_chain = len(pairs)
+        pairs += hand_pairs(chain, markerset, ranges)
         if not pairs:
             continue
         bad = np.zeros((T, len(pairs)), bool)
         for p, (a, b) in enumerate(pairs):
             lo, hi = ranges[(a, b)]
+            tol = tol_mm if p < n_chain else hand_tol
             dist = np.linalg.norm(positions[:, a] - positions[:, b], axis=1)
-            bad[:, p] = seen[:, a] & seen[:, b] & ((dist < lo - tol_mm) | (dist > hi + tol_mm))
+            bad[:, p] = seen[:, a] & seen[:, b] & ((dist < lo - tol) | (dist > hi + tol))
         for t in np.nonzero(bad.any(axis=1))[0]:
             alive = [m for m in chain if seen[t, m]]
             active = {p for p in range(len(pairs)) if bad[t, p]}

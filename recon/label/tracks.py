@@ -17,6 +17,7 @@ from recon.label.plausibility import (
     chain_ranges,
     drop_ghosts,
     forget_finger_labels,
+    hand_ranges,
     partly_hidden,
     refute_tracks,
 )
@@ -148,21 +149,29 @@ def label_tracks(
     # finger geometry's reliable samples compare with it.
     ref_diameter = reference_diameters(trial, state.track_label)
     out = assemble(trial, state.track_label, ref_diameter)
-    # 3. Learn this trial's finger geometry (the distances between the markers of each finger
-    # over the reliable samples), then label the fingers again under it: a wrong label (a
-    # neighbour's point, a ghost, a tip whose middle markers are hidden) breaks a distance.
+    # 3. Learn this trial's finger geometry (the distances between the markers of each finger,
+    # and from the hand markers off its chain to them, over the reliable samples), then label
+    # the fingers again under it: a wrong label (a neighbour's point, a ghost, a tip whose
+    # middle markers are hidden, a tip curled to its middle marker's distance from the
+    # knuckle) breaks a distance.
     ranges = chain_ranges(trial, out, ref_diameter)
+    if ranges:
+        ranges.update(hand_ranges(trial, out, ref_diameter))
     if ranges:
         state = forget_finger_labels(trial, state.replace(pair_ranges=ranges))
         state = sweep(trial, state)
         out = assemble(trial, state.track_label, ref_diameter)
     # 4. A track refuted in most of its frames loses its label; the sweep runs again without it.
-    refuted = chain_check(out.positions, ranges, markerset, opt.chain_check_tol_mm)
+    refuted = chain_check(
+        out.positions, ranges, markerset, opt.chain_check_tol_mm, opt.hand_range_tol_mm
+    )
     checked = refute_tracks(trial, state, out, refuted)
     if not np.array_equal(checked.track_label, state.track_label):
         state = sweep(trial, checked)
         out = assemble(trial, state.track_label, ref_diameter)
-        refuted = chain_check(out.positions, ranges, markerset, opt.chain_check_tol_mm)
+        refuted = chain_check(
+            out.positions, ranges, markerset, opt.chain_check_tol_mm, opt.hand_range_tol_mm
+        )
     else:
         state = checked
     # 5. Short two-view finger tracks (likely ghosts) and refuted samples become gaps.

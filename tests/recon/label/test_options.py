@@ -52,6 +52,7 @@ def test_defaults():
         "max_overlap_frames": 10,
         "chain_tol_mm": 2.5,
         "chain_check_tol_mm": 5.0,
+        "hand_range_tol_mm": 15.0,
         "refute_track_fraction": 0.5,
         "min_two_view_track_frames": 3,
     }
@@ -96,6 +97,7 @@ def test_pairs_become_float_tuples_and_options_are_frozen():
         ({"reliable_diameter_frac": -0.1}, "reliable_diameter_frac"),
         ({"chain_tol_mm": -1.0}, "chain_tol_mm: must be ≥ 0 mm"),
         ({"chain_check_tol_mm": -1.0}, "chain_check_tol_mm"),
+        ({"hand_range_tol_mm": -1.0}, "hand_range_tol_mm: must be ≥ 0 mm"),
         ({"min_diameter_ratio": 1.0}, r"min_diameter_ratio: need 0 ≤ ratio < 1"),
         ({"min_diameter_ratio_two_views": 1.2}, "min_diameter_ratio_two_views"),
         ({"hyperextension_sin": 1.0}, r"hyperextension_sin: need 0 ≤ value < 1"),

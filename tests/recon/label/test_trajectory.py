@@ -1,5 +1,6 @@
-"""A label must continue the marker's own trajectory: a fingertip curled to where its finger's
-middle marker was a frame before does not take that marker's label."""
+"""A label must continue the marker's own trajectory and keep the marker's learned distances
+to the hand: a fingertip curled to its finger's middle marker's distance from the knuckle,
+where that marker was a frame before, does not take that marker's label."""
 
 from __future__ import annotations
 
@@ -134,9 +135,17 @@ def test_a_curled_fingertip_does_not_take_the_hidden_middle_markers_label():
         else:
             assert labelled[seen, m].all(), ms.markers[m]
 
-    # Without the trajectory check the tip takes PIP2's label at frames 150-153 (43 mm off),
-    # and PIP2's own samples at 154-158 are lost as two tracks of one marker.
-    old = label_tracks(tracks, frames, ms, options=LabelOptions(trajectory_max_gap_frames=0))
+    # Each safeguard alone keeps the tip off PIP2: the trajectory check, and the learned
+    # distances from the wrist markers to PIP2 (the curled tip is ~35 mm nearer the wrist).
+    no_ranges = LabelOptions(hand_range_tol_mm=np.inf)
+    no_trajectory = LabelOptions(trajectory_max_gap_frames=0)
+    for opt in (no_ranges, no_trajectory):
+        one = label_tracks(tracks, frames, ms, options=opt)
+        assert not (np.linalg.norm(one.positions - truth, axis=-1) > 2.0).any()
+    # Without both the tip takes PIP2's label at frames 150-153 (43 mm off), and PIP2's own
+    # samples at 154-158 are lost as two tracks of one marker.
+    neither = LabelOptions(trajectory_max_gap_frames=0, hand_range_tol_mm=np.inf)
+    old = label_tracks(tracks, frames, ms, options=neither)
     err_old = np.linalg.norm(old.positions - truth, axis=-1)
     assert np.all(err_old[150:154, pip] > 40.0)
     assert not np.isfinite(err_old[154:159, pip]).any()
