@@ -72,7 +72,8 @@ def label_frame(
         one finger seen over the trial. A finger assignment that leaves a range by more
         than ``options.chain_tol_mm`` (``options.chain_check_tol_mm`` for neighbours) is
         rejected (this also checks non-neighbours, e.g. a tip whose middle markers are
-        hidden).
+        hidden). Pairs (h, f) of a hand marker h off the chain and a chain marker f (e.g.
+        RWRA to PIP2) are held with ``options.hand_range_tol_mm`` once h is labelled.
 
     Returns
     -------

@@ -16,6 +16,7 @@ from collections.abc import Collection
 import numpy as np
 
 from recon.label.frame import FrameLabels, label_frame
+from recon.label.options import LabelOptions
 from recon.label.state import LabelState, Trial
 from recon.track import Tracks
 
@@ -61,7 +62,7 @@ def _end_state(tracks: Tracks, k: int, t: int, step: int) -> tuple[np.ndarray, n
     return p, None
 
 
-def trajectory_bound_mm(options, gap: int) -> float:
+def trajectory_bound_mm(options: LabelOptions, gap: int) -> float:
     """How far, mm, a marker may be from its constant-velocity prediction ``gap`` frames on:
     ``trajectory_tol_mm + trajectory_accel_mm × gap²`` (a bounded acceleration)."""
     return options.trajectory_tol_mm + options.trajectory_accel_mm * gap**2
