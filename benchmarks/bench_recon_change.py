@@ -39,6 +39,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -62,7 +63,7 @@ WORKERS = 2
 
 # Run in a subprocess with PYTHONPATH = one tree: argv = tree, capture, rig, output stem.
 CHILD = r"""
-import json, sys, time
+import json, resource, sys, time
 from pathlib import Path
 tree, capture, rig, out = (Path(a) for a in sys.argv[1:5])
 import numpy as np
@@ -76,13 +77,16 @@ if tree.resolve() not in source.parents:
 print(f"recon from {source}", flush=True)
 cv2.setNumThreads(1)
 opts = ReconOptions(progress=False, workers=int(sys.argv[5]))
+u = resource.getrusage(resource.RUSAGE_SELF)
+cpu_before = u.ru_utime + u.ru_stime
 t0 = time.perf_counter()
 res = recon.pipeline.reconstruct(str(capture), str(rig), None, opts)
 seconds = time.perf_counter() - t0
 np.savez(str(out) + ".npz", names=np.array(res.measured.markers, dtype=str),
          measured=res.measured.positions, trajectory=res.trajectory.positions)
 Path(str(out) + ".json").write_text(json.dumps(
-    {"seconds": seconds, "recon": str(source), "frames": int(res.measured.positions.shape[0])}))
+    {"seconds": seconds, "cpu_before_s": cpu_before, "recon": str(source),
+     "frames": int(res.measured.positions.shape[0])}))
 """
 
 
@@ -139,15 +143,21 @@ def snapshot_working_tree(path: Path) -> dict:
 def run_child(tree: Path, capture: Path, rig: Path, out: Path, workers: int = WORKERS) -> dict:
     """One ``reconstruct`` of ``capture`` with the code of ``tree``, in its own process.
 
-    Returns the child's seconds, the ``recon`` it imported, and its measured positions.
+    Returns the wall seconds of the call, its CPU seconds (``cpu_s``: the child's and its
+    worker processes', less what the child spent before the call: starting and importing), the
+    ``recon`` it imported, and its measured positions.
     """
     env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
     args = [sys.executable, "-c", CHILD, str(tree), str(capture), str(rig), str(out), str(workers)]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run(args, cwd=tree, env=env, capture_output=True, text=True, check=False)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         tail = "\n".join(proc.stderr.strip().splitlines()[-15:])
         raise RuntimeError(f"reconstruct with the code of {tree} failed:\n{tail}")
     info = json.loads(Path(f"{out}.json").read_text())
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    info["cpu_s"] = cpu - info["cpu_before_s"]
     with np.load(f"{out}.npz") as z:
         info["names"] = [str(n) for n in z["names"]]
         info["measured"] = z["measured"]
@@ -242,9 +252,9 @@ def errors_vs_truth(names, measured: np.ndarray, case: CaptureCase) -> dict:
     }
 
 
-def ratio(case: dict) -> float:
-    """current ÷ base of the median wall times."""
-    base, cur = (Timing(tuple(case[c]["runs_s"])).median_s for c in CODES)
+def ratio(case: dict, key: str = "runs_s") -> float:
+    """current ÷ base of the median wall times (``key="cpu_s"``: of the CPU times)."""
+    base, cur = (Timing(tuple(case[c][key])).median_s for c in CODES)
     return cur / base if base > 0 else float("inf")
 
 
@@ -261,6 +271,8 @@ HEADER = [
     "frame-sets/s",
     "current ÷ base (medians)",
     "current ÷ base per repeat",
+    "CPU s per capture",
+    "current ÷ base, CPU",
     "3D RMS mm",
     "3D max mm",
     "measured %",
@@ -273,13 +285,14 @@ def table(raw: dict) -> str:
         n = case["frames"]
         for code in CODES:
             m = case[code]
-            t = Timing(tuple(m["runs_s"]))
+            t, cpu = Timing(tuple(m["runs_s"])), Timing(tuple(m["cpu_s"]))
             if code == "current":
                 pr = paired_ratios(case)
                 r_text = f"{ratio(case):.2f}×"
                 pr_text = f"{np.median(pr):.2f} ± {0.5 * (max(pr) - min(pr)):.2f}"
+                cpu_r_text = f"{ratio(case, 'cpu_s'):.2f}×"
             else:
-                r_text = pr_text = "1 (reference)"
+                r_text = pr_text = cpu_r_text = "1 (reference)"
             rows.append(
                 [
                     name,
@@ -289,6 +302,8 @@ def table(raw: dict) -> str:
                     t.rate_text(n, 1),
                     r_text,
                     pr_text,
+                    f"{cpu.median_s:.2f} ± {cpu.half_range_s:.2f}",
+                    cpu_r_text,
                     f"{m['rms_mm']:.4f}",
                     f"{m['max_mm']:.3f}",
                     f"{100 * m['measured_fraction']:.1f}",
@@ -358,13 +373,15 @@ def run(
                 current = {"rev": full, "changed": []}
             raw["revisions"] = {"base": {"rev": base_full, "changed": []}, "current": current}
             for name, case in cases.items():
-                out = {"frames": case.n_frames, "base": {"runs_s": []}, "current": {"runs_s": []}}
+                out = {"frames": case.n_frames}
+                out.update({code: {"runs_s": [], "cpu_s": []} for code in CODES})
                 for k in range(repeats):
                     order = CODES if k % 2 == 0 else CODES[::-1]
                     for code in order:
                         print(f"{name}: repeat {k + 1}/{repeats}, {code}", flush=True)
                         res = run_child(trees[code], case.folder, case.rig, tmp / f"out-{code}")
                         out[code]["runs_s"].append(res["seconds"])
+                        out[code]["cpu_s"].append(res["cpu_s"])
                         out[code]["recon"] = res["recon"]
                         out[code].update(errors_vs_truth(res["names"], res["measured"], case))
                 raw["captures"][name] = out
@@ -383,7 +400,10 @@ def body_markdown(raw: dict, argv_text: str) -> str:
             "(a temporary git worktree) and with the working tree's code "
             f"(`{cur['rev'][:7]}`{dirty}), each run in a subprocess importing `recon` from its "
             "tree; base and current alternate within every repeat. Wall s: median of "
-            f"{raw['repeats']} repeats ± half the range; frame-sets/s likewise. 3D error: "
+            f"{raw['repeats']} repeats ± half the range; frame-sets/s likewise. CPU s: the "
+            "same runs' CPU time, the subprocess's and its detection workers' (less its start "
+            "and imports); on shared cores it does not count the time spent waiting for a "
+            "core (the target is judged on wall time). 3D error: "
             "measured (unfilled) samples against the true marker centres. Clean: "
             "`bench_chain`'s anti-aliased discs, four 1280×1024 cameras. Skinned: the shipped "
             "scene `skinned` rendered with pyrender (trial only, one flexion cycle), "

@@ -13,8 +13,14 @@ import pytest
 from benchmarks import bench_recon_change as brc
 
 
-def _code(runs, rms=0.01, max_mm=0.05, fraction=1.0):
-    return {"runs_s": list(runs), "rms_mm": rms, "max_mm": max_mm, "measured_fraction": fraction}
+def _code(runs, rms=0.01, max_mm=0.05, fraction=1.0, cpu=(3.0, 3.2, 3.1)):
+    return {
+        "runs_s": list(runs),
+        "cpu_s": list(cpu),
+        "rms_mm": rms,
+        "max_mm": max_mm,
+        "measured_fraction": fraction,
+    }
 
 
 def _raw(skinned_runs=(12.0, 13.0, 14.5)):
@@ -33,7 +39,9 @@ def _raw(skinned_runs=(12.0, 13.0, 14.5)):
             "skinned": {
                 "frames": 240,
                 "base": _code((10.0, 11.0, 10.5), rms=0.1165, max_mm=0.957, fraction=0.857),
-                "current": _code(skinned_runs, rms=0.0138, max_mm=0.054, fraction=0.81),
+                "current": _code(
+                    skinned_runs, rms=0.0138, max_mm=0.054, fraction=0.81, cpu=(3.6, 3.9, 3.7)
+                ),
             },
         },
         "load_average": {"before": [1.0, 2.0, 3.0], "after": [1.5, 2.25, 3.0]},
@@ -72,7 +80,12 @@ def test_table_has_a_row_per_capture_and_code_with_times_rates_and_errors():
     assert cells[:5] == ["skinned", "current (abcdef1)", "240", "13.00 ± 1.25", "18.5 ± 1.7"]
     assert cells[5] == "1.24×"
     assert cells[6] == "1.20 ± 0.10"  # per-repeat ratios 1.20, 1.18, 1.38: median 1.20
-    assert cells[7:] == ["0.0138", "0.054", "81.0"]
+    assert cells[7:9] == ["3.70 ± 0.15", "1.19×"]  # CPU: median 3.7 s against the base's 3.1
+    assert cells[9:] == ["0.0138", "0.054", "81.0"]
+    assert [c.strip() for c in lines[4].split("|")[6:10]] == ["1 (reference)"] * 2 + [
+        "3.10 ± 0.10",
+        "1 (reference)",
+    ]
 
 
 def test_body_names_the_revisions_the_machine_line_and_the_load():
