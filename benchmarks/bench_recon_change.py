@@ -382,7 +382,8 @@ def run(
                         res = run_child(trees[code], case.folder, case.rig, tmp / f"out-{code}")
                         out[code]["runs_s"].append(res["seconds"])
                         out[code]["cpu_s"].append(res["cpu_s"])
-                        out[code]["recon"] = res["recon"]
+                        # where the subprocess's recon came from, inside the temporary folder
+                        out[code]["recon"] = str(Path(res["recon"]).relative_to(tmp))
                         out[code].update(errors_vs_truth(res["names"], res["measured"], case))
                 raw["captures"][name] = out
     raw["load_average"] = {"before": list(load_before), "after": list(os.getloadavg())}
