@@ -14,8 +14,9 @@ so that other work on the shared cores slows both alike.
 
 Two captures, written once to a temporary folder with the rig file beside:
 
-1. clean: ``benchmarks.bench_chain.make_capture``, the paper's 7-marker hand drawn as
-   anti-aliased discs (exact area coverage, no renderer) by four 1280×1024 cameras, as PNGs;
+1. clean: the capture of ``benchmarks.bench_chain.make_capture`` (same rig, marker set and
+   motion, drawn a chunk of frames at a time), the paper's 7-marker hand as anti-aliased discs
+   (exact area coverage, no renderer) seen by four 1280×1024 cameras, as PNGs;
 2. skinned: the shipped scene ``skinned`` (skin hiding markers, sensor noise 1.5, blur 0.6)
    rendered with pyrender, trial only, one flexion cycle over the benchmark's frames at 120 Hz,
    reconstructed with the rendered true rig; many blobs there are partly covered by skin and
@@ -23,7 +24,9 @@ Two captures, written once to a temporary folder with the rig file beside:
 
 Each run is the whole of ``reconstruct`` (reading the PNGs, detection, matching,
 triangulation, tracking, labelling, gap filling) with 2 workers; wall time per capture is the
-median of the repeats ± half the range. The 3D error is that of the measured (unfilled)
+median of the repeats ± half the range. The same runs' CPU seconds (the subprocess and its
+detection workers, start and imports left out) are shown beside: on shared cores they do not
+count the time spent waiting for a core. The 3D error is that of the measured (unfilled)
 samples against the true marker centres.
 
     python -m benchmarks.bench_recon_change [--base REV] [--repeats 3] [--frames 240]
