@@ -40,7 +40,7 @@ def _detect_task(stream, start, stop, size_wh, options: DetectOptions):
             img, size_wh, stream.name, stream.files[k] if stream.files else f"frame {k}"
         )
         b = detect_blobs(img, options)
-        out.append((k, (b.centroids, b.radius_px, b.merged), None))
+        out.append((k, (b.centroids, b.radius_px, b.merged, b.covered), None))
     return stream.name, out
 
 
@@ -55,7 +55,7 @@ def detect_capture(capture: Capture, rig, options: ReconOptions | None = None, *
     Returns
     -------
     blobs : list (per camera) of lists (per frame) of (centroids (n, 2), radius (n,),
-        merged (n,)) or None for a skipped frame
+        merged (n,), covered (n,)) or None for a skipped frame
     skipped : list of SkippedFrame
     """
     from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor

@@ -70,17 +70,18 @@ class DetectOptions:
     margin_px : int
         Extra full-resolution pixels around each candidate region.
     fit : CentroidFit
-        ``auto`` (default): the weighted centroid, except for a blob that is not quite round
-        (axis ratio below ``auto_circularity``) whose circle fit lies more than
-        ``auto_disagree_px`` from its weighted centroid: a marker that skin or another
-        marker partly covers, whose visible rim still fixes the centre; that blob takes the
-        circle's centre. ``weighted`` (best for whole markers), ``circle`` or ``ellipse``
-        (every blob).
+        ``auto`` (default): whole markers take the weighted centroid. A blob that is not
+        quite round (axis ratio below ``auto_circularity``) or lies on an uneven background
+        (skin beside it) is measured on its coverage, each pixel against its own background;
+        when the circle through its rim lies more than ``auto_moved_px`` from that centre,
+        it is a marker that skin or another marker partly covers, and takes the circle's
+        centre and radius (``Blobs.covered``). ``weighted``: the weighted centroid for every
+        blob; ``circle`` or ``ellipse``: that fit for every blob.
     auto_circularity : float
-        For ``auto``: blobs rounder than this keep the weighted centroid without a circle fit.
-    auto_disagree_px : float
-        For ``auto``: the circle's centre replaces the weighted centroid when they lie farther
-        apart than this, px.
+        For ``auto``: rounder blobs on an even background keep the weighted centroid.
+    auto_moved_px : float
+        For ``auto``: how far the rim circle may lie from the coverage centre of a whole
+        marker, px.
     split_merged : bool
         Try to split blobs that look like two touching markers (distance-transform peaks).
     """
@@ -95,7 +96,7 @@ class DetectOptions:
     margin_px: int = 3
     fit: CentroidFit = CentroidFit.AUTO
     auto_circularity: float = field(default=0.995, metadata={"range": POSITIVE})
-    auto_disagree_px: float = field(default=0.03, metadata={"range": NON_NEGATIVE})
+    auto_moved_px: float = field(default=0.03, metadata={"range": NON_NEGATIVE})
     split_merged: bool = True
 
     def __post_init__(self) -> None:
@@ -143,6 +144,10 @@ class Blobs:
         Minor/major axis ratio from intensity-weighted second moments (1 for a disc).
     merged : (N,) bool
         True where the blob looks like touching markers (split or not).
+    covered : (N,) bool
+        True where the centre is that of the circle through the visible rim (``fit`` auto,
+        circle or ellipse, where it moved the centre): a marker that skin or another marker
+        partly covers, whose centre is less certain than a whole marker's.
     threshold : float
         The grey level used.
     """
@@ -154,6 +159,7 @@ class Blobs:
     circularity: np.ndarray
     merged: np.ndarray
     threshold: float = float("nan")
+    covered: np.ndarray | None = None
     _n: int = field(init=False, repr=False, default=0)
 
     def __post_init__(self) -> None:
@@ -167,6 +173,8 @@ class Blobs:
             object.__setattr__(self, name, _readonly(v, np.float64))
         m = check_shape("merged", self.merged, (n,), dtype=bool)
         object.__setattr__(self, "merged", _readonly(m, bool))
+        cov = np.zeros(n, bool) if self.covered is None else self.covered
+        object.__setattr__(self, "covered", _readonly(check_shape("covered", cov, (n,)), bool))
         object.__setattr__(self, "_n", n)
 
     def __len__(self) -> int:
@@ -387,31 +395,63 @@ def _kasa(pts: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def _fit_circle(pts: np.ndarray) -> np.ndarray | None:
-    """Circle centre (2,) through edge points, robust to an occluder's straight edge (see
+    """Circle centre (2,) through edge points, robust to an occluder's edge (see
     :func:`_fit_circle_radius`)."""
     fit = _fit_circle_radius(pts)
     return None if fit is None else fit[0]
 
 
-def _fit_circle_radius(pts: np.ndarray) -> tuple[np.ndarray, float] | None:
-    """Circle centre (2,) and radius through edge points, robust to an occluder's edge.
+#: Edge points within this of a candidate circle count for it, px (RANSAC step).
+_RIM_TOL_PX = 0.2
+_RIM_TRIALS = 64
 
-    An algebraic (Kåsa) fit, then refits on the points within ``max(0.25 px, 2.5 × median)``
-    of the circle, so that points on the edge of something hiding part of the marker drop
-    out. None with fewer than 5 points.
+
+def _circles_through(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray):
+    """Centres (K, 2) and radii (K,) of the circles through point triples (NaN: collinear)."""
+    (ax, ay), (bx, by), (cx, cy) = p1.T, p2.T, p3.T
+    d = 2.0 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
+    a2, b2, c2 = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ux = (a2 * (by - cy) + b2 * (cy - ay) + c2 * (ay - by)) / d
+        uy = (a2 * (cx - bx) + b2 * (ax - cx) + c2 * (bx - ax)) / d
+    return np.stack([ux, uy], axis=1), np.hypot(ax - ux, ay - uy)
+
+
+def _fit_circle_radius(pts: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+    """Circle centre (2,), radius and inlier share through a blob's edge points, robust to
+    the edge of something that covers part of the marker.
+
+    The rim is the largest set of edge points on one circle: circles through random triples
+    of points (a fixed seed, so the result is repeatable) are scored by the points within
+    ``_RIM_TOL_PX``; the best one's points are fitted (Kåsa) and the fit refined on the
+    points within ``max(0.75 × tol, 3 × robust sd)``. The points of a straight or concave
+    occluding edge fit no circle of the marker's size and drop out. None with fewer than 5
+    points.
     """
-    if pts.shape[0] < 5:
+    n = pts.shape[0]
+    if n < 5:
         return None
-    keep = np.ones(len(pts), bool)
-    centre, r = _kasa(pts)
-    for _ in range(8):
+    rng = np.random.default_rng(0)
+    triples = np.argsort(rng.random((_RIM_TRIALS, n)), axis=1)[:, :3]
+    centres, radii = _circles_through(pts[triples[:, 0]], pts[triples[:, 1]], pts[triples[:, 2]])
+    span = float(np.ptp(pts, axis=0).max())
+    ok = np.isfinite(radii) & (radii > 0.25 * span) & (radii < 1.5 * span)
+    if ok.any():
+        res = np.abs(np.linalg.norm(pts[None] - centres[ok][:, None], axis=2) - radii[ok][:, None])
+        keep = res[np.argmax((res < _RIM_TOL_PX).sum(axis=1))] < _RIM_TOL_PX
+    else:
+        keep = np.ones(n, bool)
+    if keep.sum() < 5:
+        keep = np.ones(n, bool)
+    centre, r = _kasa(pts[keep])
+    for _ in range(5):
         res = np.abs(np.linalg.norm(pts - centre, axis=1) - r)
-        new = res <= max(0.25, 2.5 * float(np.median(res[keep])))
+        new = res <= max(0.75 * _RIM_TOL_PX, 3.0 * 1.4826 * float(np.median(res[keep])))
         if new.sum() < 5 or np.array_equal(new, keep):
             break
         keep = new
         centre, r = _kasa(pts[keep])
-    return centre, r
+    return centre, r, float(keep.mean())
 
 
 def _fit_ellipse(pts: np.ndarray) -> np.ndarray | None:
@@ -452,6 +492,16 @@ def _split_seeds(mask: np.ndarray) -> list[tuple[float, float, float]]:
 #: surface's pixels in the blob's rim weigh nothing and do not pull the centre toward it.
 _BG_RANK = 9
 
+
+#: For ``auto``: a blob flagged as merged whose edge lies on one circle for at least this
+#: share of its points is one partly covered marker (half a disc keeps about 0.6 of its
+#: edge on its rim). Two touching markers keep about half each: the circle then is one of
+#: them, whose centre is still right.
+_RIM_SHARE = 0.5
+
+#: For ``auto``: the share of its rim circle's disc a blob on black lacks before it counts
+#: as partly covered.
+_MISSING = 0.03
 
 #: A circle fit's radius may exceed the blob's equivalent radius by this factor at most (a
 #: marker half covered still shows an arc of its rim; a larger circle is a failed fit).
@@ -521,7 +571,7 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
     """
     import cv2
 
-    cents, radii, peaks, areas, circs, merged = acc
+    cents, radii, peaks, areas, circs, merged, covered = acc
     kernel = np.ones((5, 5), np.uint8)  # grows a component by its 2 px anti-aliased rim
     for x0, y0, x1, y1 in boxes:
         patch = grey[y0:y1, x0:x1].astype(np.float64)
@@ -536,6 +586,7 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
         # patch's outer frame (outside the markers by construction).
         frame = np.sort(np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]]))
         bg = min(float(frame[_BG_RANK * len(frame) // 10]), level)
+        low = float(frame[len(frame) // 10])
         rims = cv2.dilate(mask, kernel).view(bool)
         local = np.minimum(_local_background(patch, rims, bg), level)
         single = n == 2
@@ -584,29 +635,44 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
             for cx_, cy_, s_, r_ in parts:
                 centre = np.array([cx_, cy_])
                 radius = np.sqrt(s_ / np.pi)
-                refit = opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1
-                if opt.fit is CentroidFit.AUTO:
-                    refit &= not is_merged
-                if refit:
+                on_rim = False
+                still_merged = is_merged
+                if opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1:
                     edge = cv2.dilate(support.view(np.uint8), np.ones((3, 3), np.uint8))
                     pts = _edge_points(w, 0.5, edge.view(bool))
+                    share = 0.0
                     if opt.fit is CentroidFit.ELLIPSE:
                         fitted, fitted_r = _fit_ellipse(pts), radius
                     else:
-                        fitted, fitted_r = _fit_circle_radius(pts) or (None, radius)
+                        fitted, fitted_r, share = _fit_circle_radius(pts) or (None, radius, 0.0)
                     if fitted is not None and np.all(np.isfinite(fitted)):
-                        far = np.hypot(*(fitted - centre)) > opt.auto_disagree_px
-                        # The rim the circle follows gives the whole marker's radius, where
-                        # part of it is covered; never more than its support allows.
-                        if opt.fit is not CentroidFit.AUTO or far:
+                        # Partly covered: the rim circle moves the centre (a whole marker's
+                        # circle fit lies within its precision of the weighted centre), and
+                        # the blob lacks part of the circle's disc or borders a dim surface
+                        # (a small whole disc's circle fit wanders more than a large one's).
+                        missing = 1.0 - s_ / (np.pi * fitted_r**2) if fitted_r > 0 else 0.0
+                        uneven = (bg - low) > _UNEVEN * (peak - low)
+                        far = np.hypot(*(fitted - centre)) > opt.auto_moved_px and (
+                            missing > _MISSING or uneven or is_merged
+                        )
+                        # A blob too elongated for one whole marker that the split left
+                        # whole, most of whose edge is one circle, is one marker partly
+                        # covered (two touching markers leave half their edge off a circle).
+                        rim = share >= _RIM_SHARE and opt.split_merged
+                        if opt.fit is not CentroidFit.AUTO or (far and (rim or not is_merged)):
+                            # The rim the circle follows gives the whole marker's radius,
+                            # where part of it is covered; never more than the support allows.
                             centre = fitted
                             radius = min(fitted_r, radius * _MAX_RIM_GROWTH)
+                            on_rim = bool(far)
+                            still_merged = is_merged and not rim
                 cents.append((centre[0] + x0, centre[1] + y0))
                 radii.append(radius)
                 peaks.append(peak)
                 areas.append(area / len(parts))
                 circs.append(r_)
-                merged.append(is_merged)
+                merged.append(still_merged)
+                covered.append(on_rim)
 
 
 def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: DetectOptions):
@@ -781,7 +847,7 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
     else:
         level = auto_threshold(grey, opt.min_contrast)
     boxes = _coarse_regions(grey, level, opt.coarse_factor, opt.margin_px, pooled)
-    acc = ([], [], [], [], [], [])
+    acc = ([], [], [], [], [], [], [])
     fast = None
     if opt.fit in (CentroidFit.WEIGHTED, CentroidFit.AUTO) and len(boxes):
         fast, redo = _measure_boxes_fast(grey, boxes, level, opt)
@@ -789,9 +855,9 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
             _measure_boxes(grey, boxes[redo], level, opt, acc)
     else:
         _measure_boxes(grey, boxes, level, opt, acc)
-    columns = [] if fast is None else [fast]
+    columns = [] if fast is None else [(*fast, np.zeros(len(fast[0]), bool))]
     if acc[0]:
-        cents, radii, peaks, areas, circs, merged = acc
+        cents, radii, peaks, areas, circs, merged, covered = acc
         columns.append(
             (
                 np.asarray(cents, dtype=np.float64).reshape(-1, 2),
@@ -800,13 +866,14 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
                 np.asarray(areas, dtype=np.float64),
                 np.asarray(circs, dtype=np.float64),
                 np.asarray(merged, dtype=bool),
+                np.asarray(covered, dtype=bool),
             )
         )
     if len(columns) > 1:
         columns = [tuple(np.concatenate(parts) for parts in zip(*columns, strict=True))]
     if not columns or len(columns[0][0]) == 0:
         return Blobs.empty(level)
-    c, radius, peak, area, circ, merged = columns[0]
+    c, radius, peak, area, circ, merged, covered = columns[0]
     order = np.lexsort((c[:, 0], c[:, 1]))
     return Blobs(
         centroids=c[order],
@@ -816,4 +883,5 @@ def detect_blobs(image: np.ndarray, options: DetectOptions | None = None) -> Blo
         circularity=circ[order],
         merged=merged[order],
         threshold=level,
+        covered=covered[order],
     )

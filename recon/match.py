@@ -193,6 +193,7 @@ def match_points(
     *,
     radius_px: Sequence[np.ndarray] | None = None,
     merged: Sequence[np.ndarray] | None = None,
+    covered: Sequence[np.ndarray] | None = None,
     options: MatchOptions | None = None,
 ) -> FramePoints:
     """Match blobs across the cameras of one frame set and triangulate them.
@@ -207,6 +208,9 @@ def match_points(
         Blob radii, for the marker-diameter estimate.
     merged : sequence of C bool arrays (n_c,), optional
         Blobs flagged as merged may be used by two points.
+    covered : sequence of C bool arrays (n_c,), optional
+        Blobs of partly covered markers (``recon.detect.Blobs.covered``): like merged blobs,
+        left out of a point that has two other views.
     options : MatchOptions, optional
 
     Returns
@@ -222,6 +226,7 @@ def match_points(
         [obs],
         radius_px=None if radius_px is None else [radius_px],
         merged=None if merged is None else [merged],
+        covered=None if covered is None else [covered],
         options=options,
     )[0]
 
@@ -232,6 +237,7 @@ def match_frames(
     *,
     radius_px: Sequence[Sequence[np.ndarray]] | None = None,
     merged: Sequence[Sequence[np.ndarray]] | None = None,
+    covered: Sequence[Sequence[np.ndarray]] | None = None,
     options: MatchOptions | None = None,
 ) -> list[FramePoints]:
     """:func:`match_points` for many frame sets at once (vectorised across the frames).
@@ -248,7 +254,7 @@ def match_frames(
     xy : sequence (T frames) of sequences of C arrays (n_tc, 2)
         Undistorted, normalised blob centres per frame and camera.
     radius_px : like ``xy`` with arrays (n_tc,), optional
-    merged : like ``xy`` with bool arrays (n_tc,), optional
+    merged, covered : like ``xy`` with bool arrays (n_tc,), optional
     options : MatchOptions, optional
 
     Returns
@@ -261,7 +267,7 @@ def match_frames(
     for k, frame in enumerate(xy):
         if len(frame) != C:
             raise ValueError(f"xy[{k}]: expected {C} cameras' blobs, got {len(frame)}")
-    for name, extra in (("radius_px", radius_px), ("merged", merged)):
+    for name, extra in (("radius_px", radius_px), ("merged", merged), ("covered", covered)):
         if extra is not None and len(extra) != T:
             raise ValueError(f"{name}: expected {T} frames, got {len(extra)}")
     if T == 0:
@@ -271,6 +277,7 @@ def match_frames(
             [xy[k][c] for k in range(T)],
             None if radius_px is None else [radius_px[k][c] for k in range(T)],
             None if merged is None else [merged[k][c] for k in range(T)],
+            None if covered is None else [covered[k][c] for k in range(T)],
             name=f"camera {c}",
         )
         for c in range(C)
@@ -287,9 +294,10 @@ class _CameraBlobs:
     padded: np.ndarray  # (T, m, 2), NaN beyond each frame's count
     radius: np.ndarray | None  # (n,)
     merged: np.ndarray  # (n,) bool
+    covered: np.ndarray  # (n,) bool
 
     @classmethod
-    def stack(cls, xy, radius, merged, *, name: str) -> _CameraBlobs:
+    def stack(cls, xy, radius, merged, covered, *, name: str) -> _CameraBlobs:
         arrs = [check_shape(f"xy ({name}, frame {k})", v, (None, 2)) for k, v in enumerate(xy)]
         counts = np.array([len(a) for a in arrs], dtype=np.int64)
         offsets = np.concatenate([[0], np.cumsum(counts)])
@@ -302,13 +310,18 @@ class _CameraBlobs:
         rad = None
         if radius is not None:
             rad = np.concatenate([np.asarray(r, np.float64).reshape(-1) for r in radius])
-        mer = np.zeros(len(flat), bool)
-        if merged is not None:
-            mer = np.concatenate([np.asarray(v, bool).reshape(-1) for v in merged])
-        for label, v in (("radius_px", rad), ("merged", mer)):
+        flags = []
+        for v in (merged, covered):
+            flags.append(
+                np.zeros(len(flat), bool)
+                if v is None
+                else np.concatenate([np.asarray(f, bool).reshape(-1) for f in v])
+            )
+        mer, cov = flags
+        for label, v in (("radius_px", rad), ("merged", mer), ("covered", cov)):
             if v is not None and len(v) != len(flat):
                 raise ValueError(f"{label} ({name}): expected {len(flat)} values, got {len(v)}")
-        return cls(flat, offsets, padded, rad, mer)
+        return cls(flat, offsets, padded, rad, mer, cov)
 
 
 def _essential(geometry: ViewGeometry, i: int, j: int) -> np.ndarray:
@@ -436,14 +449,14 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
     chosen = np.asarray(chosen, dtype=np.int64)
     tf, H, G, X, res = tf[chosen], H[chosen].copy(), G[chosen].copy(), X[chosen], res[chosen]
     obs = obs[:, chosen]
-    # 5. Views that hold more than this marker are less accurate: blobs flagged as merged,
-    # blobs two points share, and blobs far larger than the point's other views say. They are
-    # left out where enough clean views remain.
+    # 5. Views that hold more or less than this marker are less accurate: blobs flagged as
+    # merged, blobs two points share, blobs far larger than the point's other views say, and
+    # partly covered markers' blobs. They are left out where enough clean views remain.
     if len(H):
         suspect = np.zeros(H.shape, bool)
         for c in range(C):
             s = G[:, c] >= 0
-            suspect[s, c] = shared[c][G[s, c]] | (cams[c].merged[G[s, c]] if has_merged else False)
+            suspect[s, c] = shared[c][G[s, c]] | cams[c].merged[G[s, c]] | cams[c].covered[G[s, c]]
         suspect |= _oversize_views(P, f, X, G, cams, opt.oversize_ratio)
         clean = ((H >= 0) & ~suspect).sum(axis=1)
         redo = suspect.any(axis=1) & (clean >= opt.min_views)
@@ -453,7 +466,11 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
             obs_r = _gather_flat(cams, G[redo])
             X[redo], res[redo] = refine_points(P, f, obs_r, triangulate_dlt(P, obs_r))
             obs[:, redo] = obs_r
-    # 6. Two views must agree on the marker's size, and their rays must nearly meet.
+        # The views left may still disagree (a trimmed or cleaned point): again, the worst
+        # view goes while it is off and two remain.
+        X, res = _drop_outlier_views(P, f, obs, G, H, X, res, tf, T, opt.view_outlier_px)
+    # 6. Two views must agree on the marker's size, and their rays must nearly meet; and
+    # neither may be a blob that holds two markers (two views cannot outvote its centre).
     if len(H):
         two = (H >= 0).sum(axis=1) == 2
         if two.any():
@@ -466,8 +483,13 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
                 np.fmax(opt.two_view_max_residual_px, _NOISE_FACTOR * typical),
                 opt.max_residual_px,
             )
+            doubtful = np.zeros(int(two.sum()), bool)
+            for c in range(C):
+                s = G[two, c] >= 0
+                g = G[two, c][s]
+                doubtful[s] |= cams[c].merged[g] | shared[c][g]
             ok = np.ones(len(H), bool)
-            ok[two] = agree & (res[two] <= tol)
+            ok[two] = agree & (res[two] <= tol) & ~doubtful
             tf, H, G, X, res, obs = tf[ok], H[ok], G[ok], X[ok], res[ok], obs[:, ok]
     diam = _diameters_flat(P, f, X, G, cams)
     res_mm = ray_residual_mm(P, obs, X)  # over exactly the views kept

@@ -228,7 +228,7 @@ def reconstruct(
     T, C = cap.n_frames, len(cams)
     frames: list[FramePoints] = []
     undistorted: list[list[np.ndarray]] = []  # per frame, per camera: what frames index
-    empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
+    empty = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool), np.zeros(0, bool))
     bar = tqdm(
         total=T, desc="triangulate", unit="frame", disable=not opt.progress, leave=False, position=1
     )
@@ -251,6 +251,7 @@ def reconstruct(
                     [[xy[c][i] for c in range(C)] for i in range(len(ks))],
                     radius_px=[[per[c][i][1] for c in range(C)] for i in range(len(ks))],
                     merged=[[per[c][i][2] for c in range(C)] for i in range(len(ks))],
+                    covered=[[per[c][i][3] for c in range(C)] for i in range(len(ks))],
                     options=opt.match,
                 )
             )

@@ -38,7 +38,8 @@ __all__ = [
     "time_rate_hz",
 ]
 
-Blobs = tuple[np.ndarray, np.ndarray, np.ndarray]  # centroids (n, 2), radius (n,), merged (n,)
+# centroids (n, 2), radius (n,), merged (n,), covered (n,): see recon.detect.Blobs
+Blobs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 def frame_rate_hz(capture: Capture) -> float | None:
@@ -187,7 +188,8 @@ def synchronise_blobs(
 
     Parameters
     ----------
-    blobs : per camera, per frame: (centroids (n, 2), radius (n,), merged (n,)) or None
+    blobs : per camera, per frame: (centroids (n, 2), radius (n,), merged (n,), covered (n,))
+        or None
     times : (C, T) float
         When each camera exposed each frame, s.
     at : (T,) float
@@ -196,13 +198,14 @@ def synchronise_blobs(
 
     Returns
     -------
-    blobs : per camera, per frame: (centroids, radius, merged), empty where no track passes
+    blobs : per camera, per frame: (centroids, radius, merged, covered), empty where no track
+        passes; the flags are those of the blob nearest in time
     dropped : camera index -> blobs of tracks that reach no common instant (a blob seen in
         one frame only, a track too short to span one)
     """
     out: list[list[Blobs]] = []
     dropped: dict[int, int] = {}
-    empty: Blobs = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
+    empty: Blobs = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool), np.zeros(0, bool))
     for c, per in enumerate(blobs):
         tc = times[c]
         if np.all(np.abs(tc - at) <= SAME_INSTANT_S):
@@ -217,11 +220,13 @@ def synchronise_blobs(
         new_xy: list[list] = [[] for _ in per]
         new_r: list[list] = [[] for _ in per]
         new_m: list[list] = [[] for _ in per]
+        new_c: list[list] = [[] for _ in per]
         carried = 0
         for track in cols:
             ks = np.array([k for k, _ in track])
             vals = np.array([[*frames[k][0][m], frames[k][1][m]] for k, m in track])
             merged = np.array([frames[k][2][m] for k, m in track], bool)
+            covered = np.array([frames[k][3][m] for k, m in track], bool)
             t_track = tc[ks]
             lo, hi = t_track[0], t_track[-1]
             want = np.flatnonzero((at >= lo - SAME_INSTANT_S) & (at <= hi + SAME_INSTANT_S))
@@ -243,6 +248,7 @@ def synchronise_blobs(
                     new_xy[w].append(g[:2])
                     new_r[w].append(g[2])
                     new_m[w].append(bool(merged[nb]))
+                    new_c[w].append(bool(covered[nb]))
         n_before = sum(len(b[0]) for b in frames)
         dropped[c] = max(0, n_before - carried)
         out.append(
@@ -251,8 +257,9 @@ def synchronise_blobs(
                     np.array(xy, dtype=np.float64).reshape(-1, 2),
                     np.array(r, dtype=np.float64),
                     np.array(m, dtype=bool),
+                    np.array(cv, dtype=bool),
                 )
-                for xy, r, m in zip(new_xy, new_r, new_m, strict=True)
+                for xy, r, m, cv in zip(new_xy, new_r, new_m, new_c, strict=True)
             ]
         )
     return out, dropped
