@@ -386,10 +386,15 @@ def _edge_points(patch: np.ndarray, level: float, support: np.ndarray) -> np.nda
 
 
 def _kasa(pts: np.ndarray) -> tuple[np.ndarray, float]:
+    """Algebraic (Kåsa) circle through points (n, 2): centre (2,) and radius."""
     m = pts.mean(axis=0)
     q = pts - m
     A = np.column_stack([q, np.ones(len(q))])
-    sol, *_ = np.linalg.lstsq(A, (q**2).sum(axis=1), rcond=None)
+    rhs = (q**2).sum(axis=1)
+    try:
+        sol = np.linalg.solve(A.T @ A, A.T @ rhs)
+    except np.linalg.LinAlgError:
+        sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
     c = sol[:2] / 2.0
     return m + c, float(np.sqrt(max(sol[2] + c @ c, 0.0)))
 
@@ -431,8 +436,11 @@ def _fit_circle_radius(pts: np.ndarray) -> tuple[np.ndarray, float, float] | Non
     n = pts.shape[0]
     if n < 5:
         return None
+    centre, r = _kasa(pts)
+    if np.abs(np.linalg.norm(pts - centre, axis=1) - r).max() < _RIM_TOL_PX:
+        return centre, r, 1.0  # every point on one circle: nothing covers the marker
     rng = np.random.default_rng(0)
-    triples = np.argsort(rng.random((_RIM_TRIALS, n)), axis=1)[:, :3]
+    triples = rng.integers(0, n, (_RIM_TRIALS, 3))  # a repeated point makes no circle
     centres, radii = _circles_through(pts[triples[:, 0]], pts[triples[:, 1]], pts[triples[:, 2]])
     span = float(np.ptp(pts, axis=0).max())
     ok = np.isfinite(radii) & (radii > 0.25 * span) & (radii < 1.5 * span)
@@ -607,7 +615,7 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                 support = support & ((lab == 0) | (lab == k))
             own = patch[comp.view(bool)]
             peak = float(own.max())
-            top = float(np.percentile(own, 90))
+            top = float(np.partition(own, (9 * (len(own) - 1)) // 10)[(9 * (len(own) - 1)) // 10])
             with np.errstate(divide="ignore", invalid="ignore"):
                 cover = (patch - local) / np.maximum(top - local, 1e-12)
             w = np.clip(cover, 0.0, 1.0) * support
@@ -637,7 +645,10 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                 radius = np.sqrt(s_ / np.pi)
                 on_rim = False
                 still_merged = is_merged
-                if opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1:
+                # A whole marker beside a dim surface is round in its coverage: its coverage
+                # centre stands (auto), without the circle fit.
+                whole = opt.fit is CentroidFit.AUTO and r_ >= opt.auto_circularity
+                if opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1 and not whole:
                     edge = cv2.dilate(support.view(np.uint8), np.ones((3, 3), np.uint8))
                     pts = _edge_points(w, 0.5, edge.view(bool))
                     share = 0.0

@@ -45,7 +45,7 @@ def _errors(rec, true, names):
 
 
 def test_no_ghost_and_no_merged_view_on_the_clean_scene(tmp_path, gl_context):
-    frames = range(560, 640)
+    frames = range(480, 640)
     rec, true, names, _ = _window(tmp_path, "default", 1, frames)
     err = _errors(rec, true, names)
     assert np.nanmax(err) < 0.06, np.nanmax(err, axis=0)
@@ -56,12 +56,12 @@ def test_no_ghost_and_no_merged_view_on_the_clean_scene(tmp_path, gl_context):
 def test_a_marker_in_one_blob_with_another_is_triangulated_from_the_other_views(
     tmp_path, gl_context
 ):
-    """Hard scene, trial 1, frames 50-109: PIP2 and MCP3 project less than 5 px apart in
+    """Hard scene, trial 1, frames 0-109: PIP2 and MCP3 project less than 5 px apart in
     cam2 in frames 77-82 (skin on, markers smaller than declared, RWRA hidden from every
     camera in frames 60-89); both are measured there, from the other cameras."""
     from calib.rigfile import read_rig
 
-    frames = range(50, 110)
+    frames = range(0, 110)
     rec, true, names, _ = _window(tmp_path, "hard", 1, frames)
     err = _errors(rec, true, names)
     pip2, mcp3 = names.index("PIP2"), names.index("MCP3")
