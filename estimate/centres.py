@@ -15,7 +15,8 @@ enter the fit (a marker missing after gap filling, {w} undefined, or left out as
 is a gap in all three. A centre whose offset the trial does not identify (``d_i`` reported as
 None: too little flexion at that joint) is a gap throughout, with a warning, so that no
 position is written that the estimate itself does not stand behind. Frames computed from
-gap-filled markers are marked filled (QTM's TSV says so; C3D, TRC and CSV have no flag).
+gap-filled markers are marked filled (QTM's TSV says so, and a C3D by residual 0; TRC and
+CSV have no flag).
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from jcor.options import NON_NEGATIVE, POSITIVE, check_ranges
+from jcor.options import NON_NEGATIVE, POSITIVE, between, check_ranges
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +43,7 @@ class CentroidFit(StrEnum):
 
     AUTO = "auto"  # weighted, or circle where the two disagree (a partly covered marker)
     WEIGHTED = "weighted"  # grey-weighted centroid of background-subtracted intensity
-    CIRCLE = "circle"  # least-squares circle through subpixel edge points (half-peak level)
+    CIRCLE = "circle"  # circle through the rim: the half-coverage contour (see _measure_boxes)
     ELLIPSE = "ellipse"  # cv2.fitEllipse through the same edge points
 
 
@@ -95,7 +95,7 @@ class DetectOptions:
     coarse_factor: int = 4
     margin_px: int = 3
     fit: CentroidFit = CentroidFit.AUTO
-    auto_circularity: float = field(default=0.995, metadata={"range": POSITIVE})
+    auto_circularity: float = field(default=0.995, metadata={"range": between(0.0, 1.0)})
     auto_moved_px: float = field(default=0.03, metadata={"range": NON_NEGATIVE})
     split_merged: bool = True
 
@@ -399,13 +399,6 @@ def _kasa(pts: np.ndarray) -> tuple[np.ndarray, float]:
     return m + c, float(np.sqrt(max(sol[2] + c @ c, 0.0)))
 
 
-def _fit_circle(pts: np.ndarray) -> np.ndarray | None:
-    """Circle centre (2,) through edge points, robust to an occluder's edge (see
-    :func:`_fit_circle_radius`)."""
-    fit = _fit_circle_radius(pts)
-    return None if fit is None else fit[0]
-
-
 #: Edge points within this of a candidate circle count for it, px (RANSAC step).
 _RIM_TOL_PX = 0.2
 _RIM_TRIALS = 64
@@ -501,6 +494,9 @@ def _split_seeds(mask: np.ndarray) -> list[tuple[float, float, float]]:
 _BG_RANK = 9
 
 
+#: The decile of a blob's own pixels taken as its flat top, for its coverage.
+_TOP_RANK = 9
+
 #: For ``auto``: a blob flagged as merged whose edge lies on one circle for at least this
 #: share of its points is one partly covered marker (half a disc keeps about 0.6 of its
 #: edge on its rim). Two touching markers keep about half each: the circle then is one of
@@ -574,8 +570,10 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
     Each blob is measured on its *coverage*: the share of each pixel the marker covers,
     ``(grey − background) / (top − background)`` clipped to [0, 1], with each pixel's own
     background (:func:`_local_background`) and ``top`` the blob's flat-topped level (its 90th
-    percentile). The weighted centre, the shape and the radius are the coverage's moments,
-    the circle and ellipse fits go through its half-coverage contour.
+    percentile). The weighted centre and the shape are the coverage's moments, the circle and
+    ellipse fits go through its half-coverage contour. The radius is that of the coverage
+    against the blob's peak instead, the strip pass's scale, so that both passes give one
+    marker the same radius.
     """
     import cv2
 
@@ -615,11 +613,19 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                 support = support & ((lab == 0) | (lab == k))
             own = patch[comp.view(bool)]
             peak = float(own.max())
-            top = float(np.partition(own, (9 * (len(own) - 1)) // 10)[(9 * (len(own) - 1)) // 10])
+            top = float(
+                np.partition(own, _TOP_RANK * (len(own) - 1) // 10)[
+                    _TOP_RANK * (len(own) - 1) // 10
+                ]
+            )
             with np.errstate(divide="ignore", invalid="ignore"):
                 cover = (patch - local) / np.maximum(top - local, 1e-12)
+                # The radius against the peak, as the strip pass measures it: one scale.
+                on_peak = np.clip((patch - local) / np.maximum(peak - local, 1e-12), 0, 1)
+            covered_px = float((on_peak * support).sum())
             w = np.clip(cover, 0.0, 1.0) * support
             s, cx, cy, ratio = _moments(w)
+            scale = covered_px / s if s > 0 else 1.0
             if s <= 0 or ratio < opt.reject_below:
                 continue
             is_merged = ratio < opt.min_circularity
@@ -642,7 +648,7 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                             parts.append((cxj, cyj, sj, rj))
             for cx_, cy_, s_, r_ in parts:
                 centre = np.array([cx_, cy_])
-                radius = np.sqrt(s_ / np.pi)
+                radius = np.sqrt(s_ * scale / np.pi)
                 on_rim = False
                 still_merged = is_merged
                 # A whole marker beside a dim surface is round in its coverage: its coverage
@@ -693,7 +699,8 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
     columns apart), labelled in one ``cv2.connectedComponents`` call, and each component's
     weights (its pixels plus a 2 px rim, minus other components; background-subtracted) are
     summed into raw moments with ``np.bincount``. Boxes holding a blob that looks merged are
-    left to :func:`_measure_boxes`, which can split it.
+    left to :func:`_measure_boxes`, which can split it; so are, for ``auto``, boxes holding a
+    blob that is not round (``auto_circularity``) or lies on an uneven background.
 
     Returns
     -------

@@ -55,8 +55,10 @@ class MatchOptions:
         Fewest cameras for a point (2 keeps points that two of four cameras see).
     view_outlier_px : float
         A point seen by three or more cameras leaves out its worst view while that view's
-        reprojection error is above this, px, and two views remain: the shifted centre of a
-        marker that skin or another marker partly covers, or another marker's blob.
+        reprojection error is above this, px (or above 4 × the median view error of its
+        frame's points of three or more views, when that is more: noisy footage keeps its
+        views), and two views remain: the shifted centre of a marker that skin or another
+        marker partly covers, or another marker's blob.
     oversize_ratio : float
         A view whose blob is this many times the diameter the point's other views give (at
         its depth) holds more than one marker, and is left out where two views remain.
@@ -95,6 +97,10 @@ class MatchOptions:
                 raise ValueError(f"{name}: must be a positive number, got {v}")
         if int(self.min_views) < 2:
             raise ValueError(f"min_views: must be ≥ 2, got {self.min_views}")
+        if self.two_view_size_ratio > 1:
+            raise ValueError(f"two_view_size_ratio: must be ≤ 1, got {self.two_view_size_ratio}")
+        if self.oversize_ratio < 1:
+            raise ValueError(f"oversize_ratio: must be ≥ 1, got {self.oversize_ratio}")
 
 
 #: Cameras a point's camera mask can name (bits of an int64).
@@ -406,7 +412,7 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
     # hypotheses are dropped.
     obs_h = _gather_flat(cams, G)
     X, res = refine_points(P, f, obs_h, triangulate_dlt(P, obs_h))
-    X, res = _drop_outlier_views(P, f, obs_h, G, H, X, res, tf, T, opt.view_outlier_px)
+    X, res = _drop_outlier_views(P, f, obs_h, G, H, X, res, tf, T, opt)
     keep = np.isfinite(res) & (res <= opt.max_residual_px)
     tf, H, G, X, res = tf[keep], H[keep], G[keep], X[keep], res[keep]
     obs = obs_h[:, keep]  # (C, N, 2): each kept point's observations, for its ray residual
@@ -468,7 +474,11 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
             obs[:, redo] = obs_r
         # The views left may still disagree (a trimmed or cleaned point): again, the worst
         # view goes while it is off and two remain.
-        X, res = _drop_outlier_views(P, f, obs, G, H, X, res, tf, T, opt.view_outlier_px)
+        X, res = _drop_outlier_views(P, f, obs, G, H, X, res, tf, T, opt)
+        # A trimmed or cleaned point is held to the residual limit again.
+        fits = np.isfinite(res) & (res <= opt.max_residual_px)
+        if not fits.all():
+            tf, H, G, X, res, obs = tf[fits], H[fits], G[fits], X[fits], res[fits], obs[:, fits]
     # 6. Two views must agree on the marker's size, and their rays must nearly meet; and
     # neither may be a blob that holds two markers (two views cannot outvote its centre).
     if len(H):
@@ -523,17 +533,17 @@ def _frame_medians(frame: np.ndarray, values: np.ndarray, n_frames: int) -> np.n
     return out
 
 
-def _drop_outlier_views(P, f, obs, G, H, X, res, frame, n_frames: int, tol_px: float):
+def _drop_outlier_views(P, f, obs, G, H, X, res, frame, n_frames: int, opt: MatchOptions):
     """Leave out, point by point, the worst view while its reprojection error exceeds
-    ``tol_px`` (or ``_NOISE_FACTOR`` × the median view error of the frame set's points of
-    three or more views, when that is more: noisy footage keeps its views) and the point keeps
-    two views (from three or more); ``obs``, ``G`` and ``H`` are updated in place. Returns the
-    refined points and residuals. Each frame set is treated on its own."""
+    ``opt.view_outlier_px`` (or ``_NOISE_FACTOR`` × the median view error of the frame set's
+    points of three or more views, when that is more: noisy footage keeps its views) and the
+    point keeps two views (from three or more); ``obs``, ``G`` and ``H`` are updated in place.
+    Returns the refined points and residuals. Each frame set is treated on its own."""
     from calib.triangulate import reprojection_errors_px
 
     X, res = X.copy(), res.copy()
-    tol = np.full(len(X), float(tol_px))
-    many = np.flatnonzero(((G >= 0).sum(axis=1) >= 3) & (res <= 2.0))
+    tol = np.full(len(X), float(opt.view_outlier_px))
+    many = np.flatnonzero(((G >= 0).sum(axis=1) >= 3) & (res <= opt.max_residual_px))
     if many.size:
         e = reprojection_errors_px(P, f, obs[:, many], X[many])  # (C, n)
         typical = _frame_medians(np.broadcast_to(frame[many], e.shape).ravel(), e.ravel(), n_frames)

@@ -157,11 +157,15 @@ def _mark_filled(traj: Trajectory) -> Trajectory:
     """Flag as filled the valid samples with residual 0 of markers whose other samples have
     positive residuals: the file records residuals, and 0 is "none recorded", which is what
     gap filling leaves (jcor, Vicon Nexus). A marker with no positive residual anywhere (a
-    virtual marker, or a file that records none) is not flagged. Their residuals read NaN."""
+    virtual marker, or a file that records none) is not flagged. Where the file gives the
+    cameras, a filled sample must have none (a measured sample whose residual rounded to 0
+    still names its cameras). Their residuals read NaN."""
     if traj.residuals is None:
         return traj
     recorded = (traj.residuals > 0).any(axis=0)  # NaN compares False
     filled = traj.valid & (traj.residuals == 0) & recorded[None, :]
+    if traj.camera_mask is not None:
+        filled &= traj.camera_mask == 0
     if not filled.any():
         return traj
     return traj.replace(residuals=np.where(filled, np.nan, traj.residuals), filled=filled)

@@ -44,9 +44,12 @@ def test_circle_fit_beats_centroid_on_half_hidden_marker():
     c = np.array([[24.3, 24.6]])
     img = disc_image((48, 48), c, 5.0).astype(np.float64)
     img[:, 26:] = 0  # occluder hides the right part of the disc
-    w = detect_blobs(img).centroids[0]
+    w = detect_blobs(img, DetectOptions(fit="weighted")).centroids[0]
     f = detect_blobs(img, DetectOptions(fit="circle")).centroids[0]
-    assert np.linalg.norm(f - c[0]) < 0.5 * np.linalg.norm(w - c[0])
+    assert np.linalg.norm(f - c[0]) < 0.1 * np.linalg.norm(w - c[0])
+    auto = detect_blobs(img)  # the default takes the circle for a covered marker, and says so
+    np.testing.assert_allclose(auto.centroids[0], f, atol=1e-9)
+    assert auto.covered[0] and not auto.merged[0]
 
 
 def test_radius_peak_area_and_shape(rng):
@@ -131,7 +134,7 @@ def test_strip_pass_agrees_with_per_box_coverage(rng, dtype, value):
         )
         level = auto_threshold(img)
         boxes = _coarse_regions(img, level, opt.coarse_factor, opt.margin_px)
-        acc = ([], [], [], [], [], [])
+        acc = ([], [], [], [], [], [], [])
         _measure_boxes(img, boxes, level, opt, acc)
         fast, redo = _measure_boxes_fast(img, boxes, level, opt)
         assert not redo.any() and len(fast[0]) == len(acc[0]) > 10
@@ -144,7 +147,7 @@ def test_strip_pass_agrees_with_per_box_coverage(rng, dtype, value):
         assert inner.sum() > 10
         np.testing.assert_allclose(got_xy[inner], want_xy[inner], atol=0.05)
         radius, want_radius = fast[1][key], np.asarray(acc[1])[ref_key]
-        np.testing.assert_allclose(radius[inner], want_radius[inner], rtol=0.03, atol=0.05)
+        np.testing.assert_allclose(radius[inner], want_radius[inner], rtol=0.005, atol=0.03)
         for got, want in zip(fast[2:4], acc[2:4], strict=True):  # peak, area: exact
             np.testing.assert_allclose(got[key], np.asarray(want, float)[ref_key], atol=1e-9)
         circ, want_circ = fast[4][key], np.asarray(acc[4])[ref_key]

@@ -121,7 +121,8 @@ def _same(a, b):
 
 def test_match_frames_equals_match_points_per_frame(rng):
     """The batched matcher gives every frame set exactly what the one-frame matcher gives:
-    occlusions, a ghost from crossing rays, a merged blob, an empty camera and an empty frame."""
+    occlusions, a ghost from crossing rays, a merged blob, covered blobs, a blob two markers
+    share, an oversized blob, an empty camera and an empty frame."""
     rig = four_camera_rig()
     geo = ViewGeometry.from_cameras(rig)
     c0, c1 = rig.cameras[0].center_world, rig.cameras[1].center_world
@@ -132,7 +133,7 @@ def test_match_frames_equals_match_points_per_frame(rng):
             G + 40.0 * (G - c1) / np.linalg.norm(G - c1),
         ]
     )
-    frames, radii, merged = [], [], []
+    frames, radii, merged, covered = [], [], [], []
     for k in range(7):
         X = ghost if k == 2 else rng.uniform(-60, 60, (int(rng.integers(3, 9)), 3))
         hide = {(int(rng.integers(4)), int(rng.integers(len(X)))) for _ in range(3)}
@@ -143,12 +144,20 @@ def test_match_frames_equals_match_points_per_frame(rng):
             xy = [np.zeros((0, 2))] * 4  # an empty frame set
         xy = [v + rng.normal(0, 1e-4, v.shape) for v in xy]  # ~0.2 px noise
         frames.append(xy)
-        radii.append([rng.uniform(2, 6, len(v)) for v in xy])
+        # random sizes, except for the ghost's real markers: two views must agree on size
+        radii.append([np.full(len(v), 4.0) if k == 2 else rng.uniform(2, 6, len(v)) for v in xy])
         merged.append([np.arange(len(v)) == 0 if k == 3 else np.zeros(len(v), bool) for v in xy])
-    batch = match_frames(geo, frames, radius_px=radii, merged=merged)
+        covered.append([(rng.random(len(v)) < 0.2) & (k != 2) for v in xy])
+        if k == 6:  # a blob two markers share: camera 0's first blob also at the second's place
+            xy[0] = np.vstack([xy[0], xy[0][:1] + 1e-5])
+            radii[-1][0] = np.append(radii[-1][0], 9.0)  # and an oversized blob
+            merged[-1][0] = np.append(merged[-1][0], False)
+            covered[-1][0] = np.append(covered[-1][0], False)
+    batch = match_frames(geo, frames, radius_px=radii, merged=merged, covered=covered)
     assert len(batch) == len(frames)
     for k, xy in enumerate(frames):
-        _same(batch[k], match_points(geo, xy, radius_px=radii[k], merged=merged[k]))
+        one = match_points(geo, xy, radius_px=radii[k], merged=merged[k], covered=covered[k])
+        _same(batch[k], one)
     assert len(batch[5]) == 0 and batch[5].blob_index.shape == (0, 4)
     assert len(batch[2]) == 2 and np.linalg.norm(batch[2].points - G, axis=1).min() > 30
     plain = match_frames(geo, frames)  # without radii or merged flags

@@ -71,11 +71,16 @@ def test_blobs_reach_the_reference_instants(unsynced):
         per = []
         for k in range(T):
             order = rng.permutation(4)
-            per.append((px[k, order], np.full(4, 3.0), np.zeros(4, bool)))
+            per.append((px[k, order], np.full(4, 3.0), np.zeros(4, bool), np.zeros(4, bool)))
         per[30] = None  # an unreadable frame
         if c == 1:  # a reflection in one frame: no track carries it to another instant
-            xy, r, m = per[10]
-            per[10] = (np.vstack([xy, [[5.0, 5.0]]]), np.append(r, 3.0), np.append(m, False))
+            xy, r, m, cv = per[10]
+            per[10] = (
+                np.vstack([xy, [[5.0, 5.0]]]),
+                np.append(r, 3.0),
+                np.append(m, False),
+                np.append(cv, False),
+            )
         blobs.append(per)
     at = reference_instants(times)
     out, dropped = synchronise_blobs(blobs, times, at, max_step_px=25.0)
