@@ -54,6 +54,7 @@ def test_a_marker_in_front_of_skin_keeps_its_centre(side):
     err_weighted, _ = _error(img, centre, "weighted")
     assert err_weighted > 3 * err  # one background level for the whole blob
 
+
 def test_a_marker_partly_behind_skin_is_centred_on_its_rim():
     """Skin in front of the lower fifth of the marker: the circle through the visible rim
     finds the centre, and the radius of the whole marker, where the weighted centroid of the
