@@ -383,7 +383,18 @@ def test_validate_and_demo_replace_only_their_own_previous_output(tmp_path):
         outputs.check()
 
 
-def test_sigint_during_commit_is_held_until_the_set_is_in_place(tmp_path, monkeypatch):
+@pytest.fixture
+def python_sigint():
+    """Python's own Ctrl-C handler, whatever the test run inherited: a run started in the
+    background of a non-interactive shell begins with SIGINT ignored."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_sigint_during_commit_is_held_until_the_set_is_in_place(
+    tmp_path, monkeypatch, python_sigint
+):
     a, b = tmp_path / "a.txt", tmp_path / "b.txt"
     real = os.replace
     calls = []
@@ -402,7 +413,7 @@ def test_sigint_during_commit_is_held_until_the_set_is_in_place(tmp_path, monkey
     assert a.read_text() == "a" and b.read_text() == "b"
 
 
-def test_sigint_to_another_thread_during_commit_is_held_too(tmp_path, monkeypatch):
+def test_sigint_to_another_thread_during_commit_is_held_too(tmp_path, monkeypatch, python_sigint):
     """The kernel may hand Ctrl-C to any thread (a progress bar's, a pool's), which the
     block of the committing thread does not cover; Python then runs the SIGINT handler in the
     main thread, mid-commit. That handler too waits until the set is in place."""
