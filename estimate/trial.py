@@ -250,6 +250,11 @@ def prepare_finger(traj: Trajectory, options: EstimateOptions, name: str | None 
         sub[filled_samples] = np.nan
     for m, marker in enumerate(names):
         if not present[:, m].any():
+            if not options.use_filled and filled_samples[:, m].any():
+                raise TrialInputError(
+                    f"{label}: marker {marker} has only gap-filled samples, which --no-filled "
+                    "leaves out; estimate with them, or fill less (--fill-tolerance)"
+                )
             raise TrialInputError(f"{label}: marker {marker} has no valid samples")
     finger, (mcp3, rwra, rwrb) = sub[:, :4], sub[:, 4:].transpose(1, 0, 2)
     width = np.linalg.norm(rwra - rwrb, axis=1)

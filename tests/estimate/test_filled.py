@@ -52,6 +52,18 @@ def test_no_filled_leaves_the_filled_frames_out(trial):
     np.testing.assert_allclose(result.d_fit_mm, full.d_fit_mm, atol=0.1)
 
 
+def test_no_filled_on_a_marker_filled_throughout_says_so(trial):
+    _, filled = trial
+    m = filled.markers.index("RWRA")
+    every = np.array(filled.filled)
+    every[:, m] = True
+    from estimate.trial import TrialInputError
+
+    with pytest.raises(TrialInputError, match=r"RWRA has only gap-filled samples.*--no-filled"):
+        estimate_trial(filled.replace(filled=every), EstimateOptions(use_filled=False))
+    estimate_trial(filled.replace(filled=every))  # with its fills, the trial estimates
+
+
 def test_a_c3d_read_back_knows_its_filled_samples(trial, tmp_path, capsys):
     _, filled = trial
     path = write_trajectory(tmp_path / "t.c3d", filled)
