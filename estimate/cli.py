@@ -24,6 +24,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from estimate.optimize import Bounds, SolverOptions
     from estimate.trial import EstimateOptions
     from jcor.options import add_option
+    from recon.cli import add_fill_tolerance_argument
     from recon.options import ReconOptions
 
     parser.add_argument(
@@ -86,16 +87,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="FRAMES",
         help="fill gaps up to this many frames with a cubic spline; 0: no filling",
     )
-    add_option(
-        parser,
-        "--fill-tolerance",
-        ReconOptions,
-        "fill_tolerance_mm",
-        type=float,
-        metavar="MM",
-        help="largest estimated error of a spline fill in mm; a gap whose fill would be worse "
-        "stays a gap",
-    )
+    add_fill_tolerance_argument(parser, "a spline fill")
     add_option(
         parser,
         "--no-filled",

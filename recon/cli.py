@@ -76,15 +76,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="FRAMES",
         help="longest gap in frames filled by the cubic spline",
     )
-    add_option(
-        parser,
-        "--fill-tolerance",
-        ReconOptions,
-        "fill_tolerance_mm",
-        type=float,
-        metavar="MM",
-        help="largest estimated error of a gap fill in mm; each fill is checked against "
-        "measured samples beside its gap, and a gap whose fill would be worse stays a gap",
+    add_fill_tolerance_argument(
+        parser, "a gap fill (each is checked against measured samples beside its gap)"
     )
     add_option(
         parser,
@@ -138,6 +131,23 @@ def add_detection_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_option(
         parser, "--workers", ReconOptions, "workers", metavar="N", help="parallel detection workers"
+    )
+
+
+def add_fill_tolerance_argument(parser: argparse.ArgumentParser, fills: str) -> None:
+    """``--fill-tolerance MM``, of every command that fills gaps; ``fills`` names its fills."""
+    from jcor.options import add_option
+    from recon.options import ReconOptions
+
+    add_option(
+        parser,
+        "--fill-tolerance",
+        ReconOptions,
+        "fill_tolerance_mm",
+        type=float,
+        metavar="MM",
+        help=f"largest estimated error of {fills} in mm; a gap whose fill would be worse "
+        "stays a gap",
     )
 
 

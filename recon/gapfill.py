@@ -86,6 +86,10 @@ class Gap:
         """Number of frames in the gap."""
         return self.stop - self.start
 
+    def judged(self, *, error_mm: float = math.nan, reason: str = "") -> Gap:
+        """This gap with its fill's estimated error and the reason it was filled or left."""
+        return Gap(self.marker, self.start, self.stop, error_mm=float(error_mm), reason=reason)
+
     def frames_text(self, first_frame: int = 1) -> str:
         """``frames 12-41`` (or ``frame 12``) as the file counts frames."""
         a, b = self.start + first_frame, self.stop - 1 + first_frame
@@ -340,25 +344,25 @@ def fill_gaps_spline(
         m = traj.markers.index(gap.marker)
         a, b = gap.start, gap.stop
         if a == 0 and b == T:
-            unfilled.append(_as(gap, reason="the marker has no position in the trial"))
+            unfilled.append(gap.judged(reason="the marker has no position in the trial"))
             continue
         if a == 0:
             unfilled.append(
-                _as(
-                    gap,
+                gap.judged(
                     reason="it touches the trial's start: nothing before it to interpolate from",
                 )
             )
             continue
         if b == T:
             unfilled.append(
-                _as(gap, reason="it touches the trial's end: nothing after it to interpolate from")
+                gap.judged(
+                    reason="it touches the trial's end: nothing after it to interpolate from"
+                )
             )
             continue
         if gap.length > max_gap_frames:
             unfilled.append(
-                _as(
-                    gap,
+                gap.judged(
                     reason=f"it is longer than {max_gap_frames} frames, the longest gap filled "
                     "by the spline",
                 )
@@ -374,20 +378,14 @@ def fill_gaps_spline(
                 else f"the spline's error is estimated at {error:.2f} mm, above the fill "
                 f"tolerance of {tolerance:g} mm"
             )
-            unfilled.append(_as(gap, error_mm=error, reason=reason))
+            unfilled.append(gap.judged(error_mm=error, reason=reason))
             continue
         positions[a:b, m] = predict(valid[:, m], a, b)
         filled_mask[a:b, m] = True
-        filled.append(_as(gap, error_mm=error, reason="cubic spline"))
+        filled.append(gap.judged(error_mm=error, reason="cubic spline"))
     if traj.filled is not None:
         filled_mask |= traj.filled
-    if filled:
-        logger.info(
-            "spline fill: %d gap(s), %d samples, largest estimated error %.3f mm",
-            len(filled),
-            sum(g.length for g in filled),
-            np.nanmax([g.error_mm for g in filled] + [0.0]),
-        )
+    log_filled(filled, "spline fill")
     log_unfilled(unfilled, traj.first_frame, "spline fill")
     return GapFillResult(
         trajectory=traj.replace(positions=positions, filled=filled_mask),
@@ -396,8 +394,16 @@ def fill_gaps_spline(
     )
 
 
-def _as(gap: Gap, *, error_mm: float = math.nan, reason: str = "") -> Gap:
-    return Gap(gap.marker, gap.start, gap.stop, error_mm=float(error_mm), reason=reason)
+def log_filled(gaps: list[Gap], what: str, log: logging.Logger = logger) -> None:
+    """Log the gaps a fill filled: how many, how many samples, the largest estimated error."""
+    if gaps:
+        log.info(
+            "%s: %d gap(s), %d samples, largest estimated error %.3f mm",
+            what,
+            len(gaps),
+            sum(g.length for g in gaps),
+            np.nanmax([g.error_mm for g in gaps] + [0.0]),
+        )
 
 
 def log_unfilled(

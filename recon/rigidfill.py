@@ -47,6 +47,7 @@ from recon.gapfill import (
     check_tolerance,
     gap_runs,
     leave_out_error,
+    log_filled,
     log_unfilled,
     noise_sd_mm,
 )
@@ -308,8 +309,7 @@ def fill_gaps_rigid(
         others = [k for k in range(len(names)) if k != j and ok[s:e, k].all()]
         if len(others) < need:
             unfilled.append(
-                _gap(
-                    gap,
+                gap.judged(
                     reason=f"fewer than {need} other rigid markers are measured throughout it",
                 )
             )
@@ -328,25 +328,15 @@ def fill_gaps_rigid(
                     f"{how}: error estimated at {error:.2f} mm, above the fill tolerance of "
                     f"{tolerance:g} mm"
                 )
-            unfilled.append(_gap(gap, error_mm=error, reason=why))
+            unfilled.append(gap.judged(error_mm=error, reason=why))
             continue
         P[s:e, cols[j]] = guess
         new_filled[s:e, cols[j]] = True
-        filled.append(_gap(gap, error_mm=error, reason=how))
-    if filled:
-        log.info(
-            "rigid fill: %d gap(s), %d samples, largest estimated error %.3f mm",
-            len(filled),
-            sum(g.length for g in filled),
-            np.nanmax([g.error_mm for g in filled] + [0.0]),
-        )
+        filled.append(gap.judged(error_mm=error, reason=how))
+    log_filled(filled, "rigid fill", log)
     log_unfilled(unfilled, traj.first_frame, "rigid fill", log)
     out = new_filled if traj.filled is None else (traj.filled | new_filled)
     return RigidFillResult(traj.replace(positions=P, filled=out), filled, unfilled, tuple(names))
-
-
-def _gap(gap: Gap, *, error_mm: float = math.nan, reason: str = "") -> Gap:
-    return Gap(gap.marker, gap.start, gap.stop, error_mm=float(error_mm), reason=reason)
 
 
 def _fit_fill(H, ok, ref, j, others, s, e):
