@@ -516,6 +516,12 @@ _MAX_RIM_GROWTH = 1.5
 _UNEVEN = 0.05
 
 
+def _uneven(upper, lower, peak):
+    """Whether a blob of ``peak`` lies on an uneven background, from its border's upper and
+    lower deciles (scalars or arrays)."""
+    return (upper - lower) > _UNEVEN * (peak - lower)
+
+
 def _moments(w: np.ndarray):
     """Weight sum, centroid (x, y) and minor/major axis ratio of a weight patch (h, w)."""
     wx = w.sum(axis=0)
@@ -668,7 +674,7 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                         # the blob lacks part of the circle's disc or borders a dim surface
                         # (a small whole disc's circle fit wanders more than a large one's).
                         missing = 1.0 - s_ / (np.pi * fitted_r**2) if fitted_r > 0 else 0.0
-                        uneven = (bg - low) > _UNEVEN * (peak - low)
+                        uneven = _uneven(bg, low, peak)
                         far = np.hypot(*(fitted - centre)) > opt.auto_moved_px and (
                             missing > _MISSING or uneven or is_merged
                         )
@@ -807,7 +813,7 @@ def _measure_boxes_fast(grey: np.ndarray, boxes: np.ndarray, level: float, opt: 
         # Not quite round, or on an uneven background (a dim surface beside the marker): the
         # coverage measurement and the circle fit decide.
         lo = frame[bi, in_frame.sum(axis=1) // 10].astype(np.float64)[box_of]
-        uneven = (bgs[box_of] - lo) > _UNEVEN * (peak - lo)
+        uneven = _uneven(bgs[box_of], lo, peak)
         again = again | (ratio < opt.auto_circularity) | uneven
     redo[box_of[ok & again]] = True
     ok &= ~redo[box_of]

@@ -450,8 +450,7 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
         t = np.asarray(trimmed, dtype=np.int64)
         G[t] = np.asarray([rows[h] for h in trimmed], dtype=np.int64)
         H[t] = np.where(G[t] >= 0, H[t], -1)
-        obs[:, t] = _gather_flat(cams, G[t])
-        X[t], res[t] = refine_points(P, f, obs[:, t], triangulate_dlt(P, obs[:, t]))
+        _retriangulate(P, f, cams, G, X, res, obs, t)
     chosen = np.asarray(chosen, dtype=np.int64)
     tf, H, G, X, res = tf[chosen], H[chosen].copy(), G[chosen].copy(), X[chosen], res[chosen]
     obs = obs[:, chosen]
@@ -459,19 +458,14 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
     # merged, blobs two points share, blobs far larger than the point's other views say, and
     # partly covered markers' blobs. They are left out where enough clean views remain.
     if len(H):
-        suspect = np.zeros(H.shape, bool)
-        for c in range(C):
-            s = G[:, c] >= 0
-            suspect[s, c] = shared[c][G[s, c]] | cams[c].merged[G[s, c]] | cams[c].covered[G[s, c]]
+        suspect = _view_flags(G, [shared[c] | cb.merged | cb.covered for c, cb in enumerate(cams)])
         suspect |= _oversize_views(P, f, X, G, cams, opt.oversize_ratio)
         clean = ((H >= 0) & ~suspect).sum(axis=1)
-        redo = suspect.any(axis=1) & (clean >= opt.min_views)
-        if redo.any():
+        redo = np.flatnonzero(suspect.any(axis=1) & (clean >= opt.min_views))
+        if redo.size:
             H[redo] = np.where(suspect[redo], -1, H[redo])
             G[redo] = np.where(suspect[redo], -1, G[redo])
-            obs_r = _gather_flat(cams, G[redo])
-            X[redo], res[redo] = refine_points(P, f, obs_r, triangulate_dlt(P, obs_r))
-            obs[:, redo] = obs_r
+            _retriangulate(P, f, cams, G, X, res, obs, redo)
         # The views left may still disagree (a trimmed or cleaned point): again, the worst
         # view goes while it is off and two remain.
         X, res = _drop_outlier_views(P, f, obs, G, H, X, res, tf, T, opt)
@@ -493,11 +487,8 @@ def _match_stacked(geometry, cams, T: int, has_merged: bool, opt) -> list[FrameP
                 np.fmax(opt.two_view_max_residual_px, _NOISE_FACTOR * typical),
                 opt.max_residual_px,
             )
-            doubtful = np.zeros(int(two.sum()), bool)
-            for c in range(C):
-                s = G[two, c] >= 0
-                g = G[two, c][s]
-                doubtful[s] |= cams[c].merged[g] | shared[c][g]
+            doubtful = _view_flags(G[two], [shared[c] | cb.merged for c, cb in enumerate(cams)])
+            doubtful = doubtful.any(axis=1)
             ok = np.ones(len(H), bool)
             ok[two] = agree & (res[two] <= tol) & ~doubtful
             tf, H, G, X, res, obs = tf[ok], H[ok], G[ok], X[ok], res[ok], obs[:, ok]
@@ -593,6 +584,23 @@ def _oversize_views(P, focal_px, X, G, cams, ratio: float) -> np.ndarray:
             med = np.nanmedian(d[many], axis=1)
             out[many] = d[many] > ratio * med[:, None]
     return out
+
+
+def _view_flags(G: np.ndarray, flags: Sequence[np.ndarray]) -> np.ndarray:
+    """(n, C) bool: each view's flag, ``flags[c]`` (per blob of camera c) at blob ``G[:, c]``;
+    False where the camera did not contribute."""
+    out = np.zeros(G.shape, bool)
+    for c, flag in enumerate(flags):
+        s = G[:, c] >= 0
+        out[s, c] = flag[G[s, c]]
+    return out
+
+
+def _retriangulate(P, f, cams, G, X, res, obs, rows: np.ndarray) -> None:
+    """Triangulate ``rows`` again from the views ``G`` now names; ``X``, ``res`` and ``obs``
+    are updated in place."""
+    obs[:, rows] = _gather_flat(cams, G[rows])
+    X[rows], res[rows] = refine_points(P, f, obs[:, rows], triangulate_dlt(P, obs[:, rows]))
 
 
 def _gather_flat(cams: Sequence[_CameraBlobs], G: np.ndarray) -> np.ndarray:
