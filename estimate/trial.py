@@ -455,10 +455,6 @@ def estimate_trial(
     for reason in ident.reasons:
         if reason:
             log.warning("%s: %s", label, reason)
-    n_filled = int((used & finger.filled).sum())
-    log.info(
-        "%s: used %d frames, %d of them with gap-filled markers", label, int(used.sum()), n_filled
-    )
     names = ("|d_1|", "|d_2|", "|d_3|", "|L_1|", "|L_2|", "|L_3|")
     for k in np.flatnonzero(fit.at_upper_bound):
         log.warning(
@@ -475,7 +471,7 @@ def estimate_trial(
     d_report = tuple(
         float(v) if ok else None for v, ok in zip(fit.d_mm, ident.identifiable, strict=True)
     )
-    return TrialResult(
+    result = TrialResult(
         name=label,
         model=opts.solver.model,
         mcp_reference=opts.solver.mcp_reference,
@@ -503,3 +499,5 @@ def estimate_trial(
         hand_check=finger.hand_check,
         filled=finger.filled,
     )
+    log.info("%s: %s", label, result.used_text)
+    return result
