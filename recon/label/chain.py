@@ -22,7 +22,21 @@ from recon.label.handfit import HandPose, size_cost
 from recon.label.options import LabelOptions
 from recon.markerset import MarkerSet
 
-__all__ = ["ChainProblem", "chain_cost", "chain_problem", "conflict", "label_chain"]
+__all__ = ["ChainProblem", "chain_cost", "chain_problem", "conflict", "hand_pairs", "label_chain"]
+
+
+def hand_pairs(
+    chain, markerset: MarkerSet, ranges: Mapping[tuple[int, int], tuple[float, float]]
+) -> list[tuple[int, int]]:
+    """The (hand marker, finger marker) pairs of ``chain`` with a learned range, hand marker
+    by hand marker."""
+    chain = [int(m) for m in chain]
+    return [
+        (int(h), f)
+        for h in markerset.hand_indices
+        for f in chain
+        if int(h) not in chain and (int(h), f) in ranges
+    ]
 
 
 @dataclass(frozen=True)
@@ -110,16 +124,12 @@ def chain_problem(
     # curled under the knuckle, as far from it as the finger's middle marker, is much nearer
     # the wrist than that marker ever is.
     anchors = {}
-    hand_pairs = []
-    for h in markerset.hand_indices:
-        h = int(h)
-        if h in chain or not (labels == h).any():
-            continue
-        for f in chain:
-            if pair_ranges and (h, f) in pair_ranges:
-                anchors[h] = int(np.nonzero(labels == h)[0][0])
-                hand_pairs.append((h, f, *pair_ranges[(h, f)], opt.hand_range_tol_mm))
-    pairs = pairs + tuple(hand_pairs)
+    held = []
+    for h, f in hand_pairs(chain, markerset, pair_ranges or {}):
+        if (labels == h).any():
+            anchors[h] = int(np.nonzero(labels == h)[0][0])
+            held.append((h, f, *pair_ranges[(h, f)], opt.hand_range_tol_mm))
+    pairs = pairs + tuple(held)
     return ChainProblem(
         points=points,
         diameters_mm=diameters_mm,

@@ -19,6 +19,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from recon.label.assemble import Assembled
+from recon.label.chain import hand_pairs
 from recon.label.state import LabelState, Trial
 from recon.markerset import MarkerSet
 from recon.match import FramePoints
@@ -111,19 +112,6 @@ def _reliable(trial: Trial, out: Assembled, reference_mm: np.ndarray | None) -> 
     dm = (ms.diameters_mm if reference_mm is None else np.asarray(reference_mm, float))[None]
     ok &= ~np.isfinite(d) | (np.abs(d - dm) <= opt.reliable_diameter_frac * dm)
     return ok & np.isfinite(out.positions[..., 0])
-
-
-def hand_pairs(
-    chain, markerset: MarkerSet, ranges: Mapping[tuple[int, int], tuple[float, float]]
-) -> list[tuple[int, int]]:
-    """The (hand marker, finger marker) pairs of ``chain`` with a learned range."""
-    chain = [int(m) for m in chain]
-    return [
-        (int(h), f)
-        for f in chain
-        for h in markerset.hand_indices
-        if int(h) not in chain and (int(h), f) in ranges
-    ]
 
 
 def chain_check(
