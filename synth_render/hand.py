@@ -148,6 +148,19 @@ OTHER_DIGITS = {4: (69.0, -16.0), 5: (63.0, -32.0)}
 FOUR_FINGER_ABDUCTION_DEG = {2: 5.0, 3: 0.0, 4: -4.0, 5: -9.0}
 
 
+#: The thinnest skin capsule a scene may have, mm (a marker closer to a bone is an error).
+_MIN_SKIN_RADIUS_MM = 1.0
+
+
+def _segment_distance(p, a, b) -> np.ndarray:
+    """Distance of points ``p`` (..., 3) from the segments ``a``-``b`` (broadcast)."""
+    ab = b - a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.sum((p - a) * ab, axis=-1) / np.sum(ab * ab, axis=-1)
+    s = np.clip(np.nan_to_num(s), 0.0, 1.0)
+    return np.linalg.norm(p - (a + s[..., None] * ab), axis=-1)
+
+
 def digit_marker_names(digit: int) -> tuple[str, ...]:
     """Marker names of one digit. Digit 3 has no MCP marker: MCP3 is the hand's knuckle marker."""
     names = [f"TIP{digit}", f"DIP{digit}", f"PIP{digit}", f"MCP{digit}"]
@@ -395,7 +408,8 @@ class HandBody:
     skin_radius_mm : (3,) float
         Radius of the skin capsule of the distal, middle and proximal phalanx of the index
         finger (other digits are scaled with :func:`girth_ratio`; every radius is at most
-        :meth:`skin_radius_limit_mm`).
+        :meth:`skin_radius_limit_mm`, and is cut where a marker would reach into the skin,
+        :meth:`skin_capsules`).
     palm_thickness_mm : float
         Dorsal-palmar thickness of the palm box.
     """
@@ -536,6 +550,12 @@ class HandBody:
         so that its dorsal surface passes under the markers (a marker sits on the skin,
         ``|d_i|`` from the joint centre). The distal capsule stops short of the fingertip so
         the tip marker sits on its end.
+
+        Skin never takes in part of a marker: each capsule's radius is at most, over every
+        frame, each marker's distance from the capsule's axis less that marker's radius. In
+        flexion a joint's marker, on the bisector of the bones, dips towards both bones' skin,
+        and a curled fingertip nears the middle phalanx; a capsule that reached into a marker
+        would hide a cap of the sphere in every view and move the centre of its image.
         """
         out = []
         r_m = self.finger_marker_diameter_mm / 2
@@ -562,6 +582,27 @@ class HandBody:
                 if k == 0:
                     end = distal + axis_shift - u * (r + r_m)
                 out.append((start, end, r))
+        return self._clear_of_markers(out, angles_deg)
+
+    def _clear_of_markers(self, capsules, angles_deg):
+        """``capsules`` with each radius cut to the clearance of every marker (see
+        :meth:`skin_capsules`)."""
+        marks = self.markers_wrist(angles_deg)
+        names = self.marker_names
+        P = np.stack([marks[n] for n in names], axis=1)  # (T, M, 3)
+        radii = np.array([self.marker_radius_mm(n) for n in names])
+        out = []
+        for k, (start, end, r) in enumerate(capsules):
+            clearance = _segment_distance(P, start[:, None], end[:, None]) - radii
+            room = float(clearance.min())
+            if room < _MIN_SKIN_RADIUS_MM:
+                j = int(np.unravel_index(np.argmin(clearance), clearance.shape)[1])
+                raise ValueError(
+                    f"skin capsule {k}: marker {names[j]} comes within {room + radii[j]:.2f} mm "
+                    f"of the bone's axis, which leaves no room for skin under it; lower "
+                    f"[hand] skin_radius_mm or the marker diameters"
+                )
+            out.append((start, end, min(r, room)))
         return out
 
     def palm_box(self) -> tuple[np.ndarray, np.ndarray]:

@@ -68,7 +68,8 @@ def test_paper_hand_markers_are_unchanged():
     start, end, r = caps[1]
     np.testing.assert_array_equal(start[4], [-42.35366128870298, 100.44448909796913, 20.0])
     np.testing.assert_array_equal(end[4], [-61.39094196923624, 102.11003534187687, 20.0])
-    assert r == 8.0
+    # 8 mm asked for; the curled fingertip of the deepest posture leaves 5.81 mm
+    assert r == pytest.approx(5.805800267601834, abs=1e-12)
     centre, half = HandBody().palm_box()
     np.testing.assert_array_equal(np.concatenate([centre, half]), [-17, 35.5, 0, 12, 27.5, 33.5])
 
@@ -169,10 +170,11 @@ def test_skin_lies_under_the_markers_and_fingers_touch_at_most():
     assert len(caps) == 12
     mk = body.markers_wrist(angles)
     marker_pts = np.stack([mk[n] for n in body.marker_names], axis=1)  # (T, M, 3)
+    marker_r = np.array([body.marker_radius_mm(n) for n in body.marker_names])
     for start, end, radius in caps:
         d = _seg_dist(marker_pts, start[:, None], end[:, None])
-        # no marker centre is buried in skin (it may touch: a marker sits on the skin)
-        assert d.min() >= radius - 1e-6
+        # no part of a marker is buried in skin (it may touch: a marker sits on the skin)
+        assert (d - marker_r).min() >= radius - 1e-9
     # neighbouring fingers: apart when extended, touching (≤ 2 mm of soft tissue) in flexion
     flat = body.skin_capsules({d: np.zeros((1, 3)) for d in body.digits})
     for i in range(12):
@@ -185,6 +187,36 @@ def test_skin_lies_under_the_markers_and_fingers_touch_at_most():
                 assert gap.min() > (-2.0 if cs is caps else 0.0)
     centre, half = body.palm_box()
     assert centre[0] + half[0] <= -body.wrist_marker_diameter_mm / 2 + 1e-9  # palm under markers
+
+
+def test_skin_never_takes_in_part_of_a_marker():
+    body = HandBody()
+    caps = body.skin_capsules(ANGLES)
+    mk = body.markers_wrist(ANGLES)
+    pts = np.stack([mk[n] for n in body.marker_names], axis=1)
+    marker_r = np.array([body.marker_radius_mm(n) for n in body.marker_names])
+    asked = body.skin_radius_mm
+    for k, (start, end, radius) in enumerate(caps):
+        gap = _seg_dist(pts, start[:, None], end[:, None]) - marker_r - radius
+        assert gap.min() >= -1e-9
+        assert radius <= asked[k]
+    # The capsules as asked reach into markers: the fingertip into the distal capsule by
+    # 1.04 mm in every frame, and into the middle one in deep flexion; the cut radii touch.
+    start, end, _ = caps[0]
+    tip = _seg_dist(mk["TIP2"], start, end) - body.marker_radius_mm("TIP2")
+    assert asked[0] - tip.max() == pytest.approx(1.04, abs=0.01)
+    assert [round(r, 2) for _, _, r in caps] == [5.96, 5.81, 8.09]
+    # Extended, only the fingertip's capsule is cut: the joint markers sit on their skin
+    flat = body.skin_capsules(np.zeros((1, 3)))
+    assert [round(r, 2) for _, _, r in flat] == [5.96, asked[1], asked[2]]
+
+
+def test_skin_refuses_a_marker_on_the_bone():
+    body = HandBody()
+    mk = body.markers_wrist(ANGLES)
+    through = (mk["TIP2"] - [[0.0, 5.0, 0.0]], mk["TIP2"] + [[0.0, 5.0, 0.0]], 7.0)
+    with pytest.raises(ValueError, match=r"skin capsule 0: marker TIP2 comes within 0\.00 mm"):
+        body._clear_of_markers([through], ANGLES)
 
 
 def test_placements_fill_defaults_and_refuse_bad_tables():

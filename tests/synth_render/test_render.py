@@ -156,7 +156,9 @@ def test_cropped_render_equals_full_render(gl_context, distortion):
             for c in range(len(rig)):
                 rois.append(crop._roi(c, crop._world_corners(t)))
                 diff = np.abs(reference[t][c] - b[c])
-                assert diff.max() <= 1.5 / 255
+                # at most one of a pixel's 16 samples (2×2 supersampling, 4× MSAA) of the
+                # skin (level 0.12) lands on the other side of an edge: 0.0075, 1.9/255
+                assert diff.max() <= 2.5 / 255
                 assert diff.mean() < 1e-4
     # the windows really are smaller than the image
     area = np.mean([w * h for _, _, w, h in rois]) / (crop.views[0].size[0] * 2) ** 2
