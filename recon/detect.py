@@ -565,6 +565,105 @@ def _uneven(upper, lower, peak):
     return (upper - lower) > _UNEVEN * (peak - lower)
 
 
+#: For ``auto``: an edge point lies on the marker's rim circle within this, px.
+_EDGE_TOL_PX = 0.15
+
+#: For ``auto``: a marker on an uneven background is whole, and measured on its edge, when
+#: this share of its edge points lies on one circle that leaves no gap wider than
+#: ``_EDGE_MAX_GAP`` (radians) around it.
+_EDGE_SHARE = 0.9
+_EDGE_MAX_GAP = np.pi / 3
+
+
+def _gradient_edges(patch: np.ndarray, support: np.ndarray, centre, radius: float, band: float):
+    """A marker's edge points, where its grey level rises fastest: ``(points (n, 2),
+    weights (n,))``, the weights the gradient's magnitude.
+
+    Beside a dim surface (skin) a marker's rim pixels mix the marker with a background that
+    changes within a pixel or two of it, and no per-pixel background is right for all of
+    them; the coverage's half level then moves away from the surface by up to 0.05 px. The
+    edge itself, the steepest point of the marker's rise, moves only where the surface's own
+    (much weaker) edge lies within a blur width of it. Edge points are the ``support`` pixels
+    within ``band`` of the rim whose gradient points at the centre and is a local maximum
+    along itself, placed to subpixel by a parabola through the gradient's magnitude (as in
+    Devernay's subpixel Canny).
+    """
+    import cv2
+
+    gx = cv2.Sobel(patch, cv2.CV_64F, 1, 0, ksize=3) / 8.0
+    gy = cv2.Sobel(patch, cv2.CV_64F, 0, 1, ksize=3) / 8.0
+    mag = np.hypot(gx, gy)
+    h, w = patch.shape
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
+    dx, dy = centre[0] - xs, centre[1] - ys
+    rho = np.hypot(dx, dy)
+    near = support & (np.abs(rho - radius) < band)
+    none = np.empty((0, 2)), np.empty(0)
+    if not near.any():
+        return none
+    cand = near & (mag > 0.3 * mag[near].max())
+    cand &= gx * dx + gy * dy > 0.8 * mag * rho
+    cand[0, :] = cand[-1, :] = cand[:, 0] = cand[:, -1] = False
+    yy, xx = np.nonzero(cand)
+    if len(yy) == 0:
+        return none
+    m0 = mag[yy, xx]
+    ux, uy = gx[yy, xx] / m0, gy[yy, xx] / m0
+
+    def bilinear(x, y):
+        x0 = np.clip(np.floor(x).astype(int), 0, w - 2)
+        y0 = np.clip(np.floor(y).astype(int), 0, h - 2)
+        fx, fy = x - x0, y - y0
+        return (
+            mag[y0, x0] * (1 - fx) * (1 - fy)
+            + mag[y0, x0 + 1] * fx * (1 - fy)
+            + mag[y0 + 1, x0] * (1 - fx) * fy
+            + mag[y0 + 1, x0 + 1] * fx * fy
+        )
+
+    ahead = bilinear(xx + ux, yy + uy)
+    behind = bilinear(xx - ux, yy - uy)
+    peak = (m0 >= ahead) & (m0 >= behind)
+    curv = behind - 2.0 * m0 + ahead
+    with np.errstate(invalid="ignore", divide="ignore"):
+        off = np.where(curv < 0, 0.5 * (behind - ahead) / curv, 0.0)
+    off = np.clip(off, -0.5, 0.5)[peak]
+    pts = np.column_stack([xx[peak] + off * ux[peak], yy[peak] + off * uy[peak]])
+    return pts, m0[peak]
+
+
+def _edge_circle(patch: np.ndarray, support: np.ndarray, centre, radius: float):
+    """The circle through a marker's edge points (:func:`_gradient_edges`), by Gauss-Newton
+    on the geometric distance with Huber weights: ``(centre (2,), radius, share of the points
+    on the circle, widest angular gap between them)``, or None."""
+    pts, wt = _gradient_edges(patch, support, centre, radius, 2.5)
+    if len(pts) < 8:
+        return None
+    px, py = pts[:, 0], pts[:, 1]
+    c = np.array(centre, dtype=np.float64)
+    r = float(radius)
+    for _ in range(6):
+        ex, ey = px - c[0], py - c[1]
+        d = np.hypot(ex, ey)
+        res = d - r
+        ww = wt * np.minimum(1.0, _EDGE_TOL_PX / np.maximum(np.abs(res), 1e-12))
+        J = np.column_stack([-ex / d, -ey / d, -np.ones_like(d)])
+        try:
+            step = np.linalg.solve(J.T @ (J * ww[:, None]), -(J.T @ (ww * res)))
+        except np.linalg.LinAlgError:
+            return None
+        c = c + step[:2]
+        r = r + step[2]
+        if np.abs(step).max() < 1e-5:
+            break
+    on = np.abs(np.hypot(px - c[0], py - c[1]) - r) < _EDGE_TOL_PX
+    if not on.any():
+        return None
+    ang = np.sort(np.arctan2(py[on] - c[1], px[on] - c[0]))
+    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * np.pi]))
+    return c, r, float(on.mean()), float(gaps.max())
+
+
 def _moments(w: np.ndarray):
     """Weight sum, centroid (x, y) and minor/major axis ratio of a weight patch (h, w)."""
     wx = w.sum(axis=0)
@@ -701,11 +800,30 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                 on_rim = False
                 still_merged = is_merged
                 # A whole marker beside a dim surface is round in its coverage: its coverage
-                # centre stands (auto), without the circle fit.
+                # centre stands (auto), without the circle fit, unless its edge is a whole
+                # circle, which is where it is best measured (:func:`_edge_circle`).
                 whole = opt.fit is CentroidFit.AUTO and r_ >= opt.auto_circularity
+                if (
+                    opt.fit is CentroidFit.AUTO
+                    and len(parts) == 1
+                    and not is_merged
+                    and _uneven(bg, low, peak)
+                ):
+                    edge = _edge_circle(patch, support, centre, radius)
+                    if (
+                        edge is not None
+                        and edge[2] >= _EDGE_SHARE
+                        and edge[3] <= _EDGE_MAX_GAP
+                        and np.hypot(*(edge[0] - centre)) < 0.5
+                    ):
+                        centre, whole = edge[0], True
                 if opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1 and not whole:
                     edge = cv2.dilate(support.view(np.uint8), np.ones((3, 3), np.uint8))
-                    pts = _edge_points(w, 0.5, edge.view(bool))
+                    if opt.fit is CentroidFit.AUTO and _uneven(bg, low, peak):
+                        # beside skin the rim is where the grey level rises fastest
+                        pts, _ = _gradient_edges(patch, edge.view(bool), centre, radius, 3.5)
+                    else:
+                        pts = _edge_points(w, 0.5, edge.view(bool))
                     share = 0.0
                     if opt.fit is CentroidFit.ELLIPSE:
                         fitted, fitted_r = _fit_ellipse(pts), radius

@@ -79,3 +79,37 @@ def test_whole_markers_keep_the_weighted_centroid(rng):
         weighted = detect_blobs(img, DetectOptions(fit="weighted"))
         np.testing.assert_allclose(auto.centroids, weighted.centroids, atol=0.01)
         assert np.hypot(*(auto.centroids[0] - centre)) < 0.03
+
+
+def _blurred(img_fine_args, rng):
+    """``_render``'s image, blurred as a lens does (σ 0.6 px) before its noise (1.5)."""
+    import cv2
+
+    img = _render(*img_fine_args).astype(np.float32)
+    img = cv2.GaussianBlur(img, (0, 0), 0.6) + rng.normal(0, 1.5, img.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("gap", [0.5, 1.5])
+def test_a_marker_with_skin_just_beyond_its_rim_is_centred_on_its_edge(gap):
+    """Skin (an eighth of the marker's level) starting ``gap`` px beyond the rim, as where a
+    marker sits beside a finger: the rim pixels toward the skin are measured against the
+    skin's level, which the marker's blurred edge does not reach, and the coverage centre moved
+    0.06-0.07 px away from the skin on average. The edge, where the grey level rises fastest,
+    gives it within 0.03 px (0.025 px with 0.5 px of black between, 0.015 px with 1.5 px)."""
+    rng = np.random.default_rng(3)
+    along = []
+    for k in range(16):
+        centre = np.array([31.0, 28.0]) + rng.uniform(-0.5, 0.5, 2)
+        radius = 5.0 + 0.1 * k
+        theta = k * np.pi / 8
+        n = np.array([np.cos(theta), np.sin(theta)])
+        edge = radius + gap
+        skin = lambda x, y, c=centre, n=n, e=edge: (x - c[0]) * n[0] + (y - c[1]) * n[1] > e  # noqa: E731
+        img = _blurred(((64, 56), centre, radius, 31.0, skin, False, 255.0), rng)
+        b = detect_blobs(img)
+        assert len(b) == 1 and not b.covered[0]
+        along.append((b.centroids[0] - centre) @ n)
+    along = np.array(along)
+    assert abs(along.mean()) < 0.03
+    assert np.abs(along).max() < 0.05
