@@ -645,6 +645,8 @@ def _edge_circle(patch: np.ndarray, support: np.ndarray, centre, radius: float):
     for _ in range(6):
         ex, ey = px - c[0], py - c[1]
         d = np.hypot(ex, ey)
+        if d.min() < 1e-6:  # a point at the centre: no marker's edge
+            return None
         res = d - r
         ww = wt * np.minimum(1.0, _EDGE_TOL_PX / np.maximum(np.abs(res), 1e-12))
         J = np.column_stack([-ex / d, -ey / d, -np.ones_like(d)])
@@ -809,14 +811,14 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                     and not is_merged
                     and _uneven(bg, low, peak)
                 ):
-                    edge = _edge_circle(patch, support, centre, radius)
+                    circle = _edge_circle(patch, support, centre, radius)
                     if (
-                        edge is not None
-                        and edge[2] >= _EDGE_SHARE
-                        and edge[3] <= _EDGE_MAX_GAP
-                        and np.hypot(*(edge[0] - centre)) < 0.5
+                        circle is not None
+                        and circle[2] >= _EDGE_SHARE
+                        and circle[3] <= _EDGE_MAX_GAP
+                        and np.hypot(*(circle[0] - centre)) < 0.5
                     ):
-                        centre, whole = edge[0], True
+                        centre, whole = circle[0], True
                 if opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1 and not whole:
                     edge = cv2.dilate(support.view(np.uint8), np.ones((3, 3), np.uint8))
                     if opt.fit is CentroidFit.AUTO and _uneven(bg, low, peak):
