@@ -53,7 +53,8 @@ def chain_ranges(
     ``range_percentiles`` of the distance, so a few wrong labels do not widen the range.
     Requiring the markers between leaves out the frames where wrong labels occur (a tip whose
     middle markers are hidden). Pairs with fewer than ``min_range_frames`` such frames get
-    none."""
+    none. Two markers with others between may be as far apart as their links allow: the
+    upper end of their range is at least the sum of the links' upper ends."""
     opt, ms = trial.options, trial.markerset
     p_lo, p_hi = opt.range_percentiles
     ok = _reliable(trial, out, reference_mm)
@@ -70,6 +71,15 @@ def chain_ranges(
                 float(np.percentile(dist, p_lo)),
                 float(np.percentile(dist, p_hi)),
             )
+        # A finger stretched further than its reliable frames show (the tip seen by two
+        # cameras only, in full extension) is no wrong label: two markers may be as far
+        # apart as the links between them allow, each at its longest.
+        for i, j in itertools.combinations(range(len(chain)), 2):
+            key = (int(chain[i]), int(chain[j]))
+            links = [(int(chain[k]), int(chain[k + 1])) for k in range(i, j)]
+            if j > i + 1 and key in ranges and all(link in ranges for link in links):
+                straight = sum(ranges[link][1] for link in links)
+                ranges[key] = (ranges[key][0], max(ranges[key][1], straight))
     return ranges
 
 

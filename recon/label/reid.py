@@ -3,8 +3,9 @@ going backwards): a marker reappearing after a gap, or a track that broke.
 
 Two cues must agree (or only one speak): *continuity* (:func:`reidentify_by_motion`: a marker
 lost just before, whose constant-velocity prediction is near where the track starts, and
-clearly nearer than any alternative) and *geometry* (the frame fit with the labelled tracks
-held fixed, leaving an ambiguous finger chain for a later frame). :func:`sweep` runs both
+clearly nearer than any alternative, a marker of its finger missing for longer included)
+and *geometry* (the frame fit with the labelled tracks held fixed, leaving an ambiguous
+finger chain for a later frame). :func:`sweep` runs both
 forward from the key frame to the end, then backward to the start. Neither cue may give a
 track a label that breaks the marker's own trajectory (a track beginning tens of millimetres
 from where that marker's track ended a frame before).
@@ -44,7 +45,7 @@ def reidentify_by_motion(
     new = [k for k in todo if first[k] == t]
     if not new:
         return {}
-    preds, gates, labels = [], [], []
+    preds, gates, labels, gaps = [], [], [], []
     for m in range(trial.n_markers):
         if m in present:
             continue
@@ -74,21 +75,58 @@ def reidentify_by_motion(
         preds.append(p + v * gap)
         gates.append(opt.reid_gate_mm + opt.reid_gate_per_frame_mm * gap)
         labels.append(m)
+        gaps.append(gap)
     if not labels:
         return {}
     pts = tracks.positions[t, new]
     cost = np.linalg.norm(pts[:, None] - np.asarray(preds)[None], axis=-1)
     gated = np.where(cost <= np.asarray(gates)[None], cost, _GATED)
     r, c = linear_sum_assignment(gated)
+    unplaced = _unplaced_neighbours(trial, state, labels, gaps, present)
     out = {}
     for i, j in zip(r, c, strict=True):
         if gated[i, j] >= _GATED:
             continue
-        # Unambiguous only: clearly nearer than any other prediction or any other new track.
-        others = np.r_[np.delete(cost[i], j), np.delete(cost[:, j], i)]
+        # Unambiguous only: clearly nearer than any other prediction or any other new track,
+        # and than the markers of its finger that are missing without a prediction.
+        others = np.r_[np.delete(cost[i], j), np.delete(cost[:, j], i), unplaced[j]]
         if others.size and cost[i, j] > opt.reid_ambiguity_ratio * others.min():
             continue
         out[int(new[i])] = labels[j]
+    return out
+
+
+def _unplaced_neighbours(
+    trial: Trial,
+    state: LabelState,
+    labels: list[int],
+    gaps: list[int],
+    present: Collection[int],
+) -> list[float]:
+    """Per marker of ``labels``, lost ``gaps`` frames before: how near its prediction, mm, a
+    marker of its finger may be that is neither ``present`` nor among ``labels`` (missing for
+    longer than continuity reaches, so anywhere near); inf without one.
+
+    Such a marker is its template distance from the lost marker, which may have moved
+    ``reid_gate_per_frame_mm`` per frame from its prediction: it may be that distance less
+    the movement from the prediction. A fingertip hidden for a hundred frames reappears about
+    a link from where its middle marker was lost a few frames before, and continuity alone
+    cannot tell the two apart.
+    """
+    fit_set, _ = state.fitting(trial)
+    tmpl = fit_set.positions_mm
+    known = set(labels) | set(present)
+    per_frame = trial.options.reid_gate_per_frame_mm
+    out = []
+    for m, gap in zip(labels, gaps, strict=True):
+        d = [
+            float(np.linalg.norm(tmpl[n] - tmpl[m]))
+            for chain in trial.markerset.chain_indices.values()
+            if m in chain
+            for n in chain
+            if n not in known and n not in trial.hand
+        ]
+        out.append(max(min(d) - per_frame * gap, 0.0) if d else np.inf)
     return out
 
 

@@ -71,6 +71,28 @@ def test_chain_ranges_are_percentiles_over_reliable_frames():
     assert chain_ranges(static_trial(ms.positions_mm, 1, options=opt), _assembled(P)) == {}
 
 
+def test_markers_with_others_between_may_be_as_far_apart_as_their_links_allow():
+    # The tip swings dorsally off the finger's line (0 to 10 mm along x), so PIP2-TIP2 is
+    # shorter than PIP2-DIP2 + DIP2-TIP2 in every reliable frame; a tip seen straight ahead,
+    # by two cameras only, is still within reach of its links.
+    ms = default_markerset()
+    P = np.broadcast_to(ms.positions_mm, (50, 7, 3)).copy()
+    P[:, TIP2, 0] += np.linspace(2.0, 10.0, 50)
+    trial = static_trial(ms.positions_mm, 1)
+    ranges = chain_ranges(trial, _assembled(P))
+    d = np.linalg.norm(P[:, TIP2] - P[:, PIP2], axis=1)
+    straight = ranges[(PIP2, DIP2)][1] + ranges[(DIP2, TIP2)][1]
+    assert np.percentile(d, 98) < straight - 0.1
+    assert ranges[(PIP2, TIP2)] == (np.percentile(d, 2), straight)
+    links = [(MCP2, PIP2), (PIP2, DIP2), (DIP2, TIP2)]
+    assert ranges[(MCP2, TIP2)][1] == pytest.approx(sum(ranges[k][1] for k in links))
+    # The tip straight ahead of DIP2, at its longest link: no distance broken.
+    Q = P[:1].copy()
+    u = (Q[0, DIP2] - Q[0, PIP2]) / np.linalg.norm(Q[0, DIP2] - Q[0, PIP2])
+    Q[0, TIP2] = Q[0, DIP2] + u * ranges[(DIP2, TIP2)][1]
+    assert not chain_check(Q, ranges, ms, 0.0).any()
+
+
 def test_chain_check_refutes_the_marker_that_breaks_most_distances():
     ms, P = _finger(3, lambda t: 0.0)
     P[1, TIP2, 1] += 10.0  # frame 1: TIP2 10 mm too far

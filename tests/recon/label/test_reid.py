@@ -72,6 +72,22 @@ def test_two_lost_markers_close_together_are_ambiguous():
     assert reidentify_by_motion(trial, s, [2], set(), 6, 1) == {2: 5}
 
 
+def test_a_marker_of_the_finger_missing_for_long_may_be_the_one_that_reappears():
+    # DIP2 (marker 5) seen once, at frame 0; a track starts at frame 9, 9 mm from it: within
+    # the 13 mm gate. TIP2 (6), missing with no track, is 20.2 mm from DIP2 on the template;
+    # DIP2 may have moved 9 mm since, so TIP2 may be 11.2 mm from its prediction, and 9 mm
+    # is not clearly nearer (ratio 0.5).
+    hand_and_pip = {0, 1, 2, 3, 4}
+    trial = _moving([(0, 1), (9, 12)], [_line(0.0), _line(0.0, 9.0)], 12)
+    s = LabelState.unlabelled(2).with_labels({0: 5})
+    assert reidentify_by_motion(trial, s, [1], hand_and_pip, 9, 1) == {}
+    # With TIP2 seen in that frame, continuity speaks.
+    assert reidentify_by_motion(trial, s, [1], hand_and_pip | {6}, 9, 1) == {1: 5}
+    # 2 mm from the prediction is clearly nearer.
+    trial = _moving([(0, 1), (9, 12)], [_line(0.0), _line(0.0, 2.0)], 12)
+    assert reidentify_by_motion(trial, s, [1], hand_and_pip, 9, 1) == {1: 5}
+
+
 def test_displace_takes_the_label_from_a_short_fragment_inside():
     # Track 1 (frames 3-6) holds marker 4; track 2 (frames 2-12) is the marker's own track.
     tracks = tracks_of([(0, 20), (3, 6), (2, 12)])
