@@ -3,21 +3,23 @@
 Each gap of a marker (a run of frames without a position) that has measured frames on both
 sides and is at most ``max_gap_frames`` long is bridged by a cubic spline (scipy
 ``CubicSpline``, not-a-knot ends) through up to ``context_frames`` frames with a position on
-each side, fitted per marker to all three axes, as the paper did.
+each side, up to the next gap, fitted per marker to all three axes, as the paper did.
 
 Gap length alone does not bound a spline's error: ten frames of a finger flexing four times
 a second are bridged millimetres off, ten frames of a slow reach within microns. So each
 fill's error is estimated from the marker's own motion next to the gap
 (:func:`leave_out_error`): artificial gaps of the same length are cut into the measured
-stretches on either side, bridged the same way, and the bridges compared with the samples
-that were measured there; their RMS difference, less the marker's measurement noise (from
-its fourth differences, :func:`noise_sd_mm`), scaled to the largest error along a gap, is
-the gap's ``error_mm``, mm. A gap is filled only when that estimate is at most
-``fill_tolerance_mm``; otherwise it stays a gap (a gap is better than a wrong point).
+stretches on either side (at least one on each), bridged the same way, and the bridges
+compared with the samples that were measured there; their RMS difference, less the
+marker's measurement noise (from its fourth differences, :func:`noise_sd_mm`), scaled to
+the largest error along a gap, is the gap's ``error_mm``, mm. A gap is filled only when
+that estimate is at most ``fill_tolerance_mm``; otherwise it stays a gap (a gap is better
+than a wrong point).
 
 Gaps left empty are logged, per marker, with the reason: touching the trial's start or end
-(nothing to interpolate from on that side), longer than ``max_gap_frames``, no measured
-stretch beside it to check a fill against, or an estimated error above the tolerance. The
+(nothing to interpolate from on that side), longer than ``max_gap_frames``, too short a
+measured stretch on one side to check a fill against, or an estimated error above the
+tolerance. The
 frames that were filled are recorded in ``Trajectory.filled``.
 """
 
@@ -241,6 +243,9 @@ def leave_out_error(
     with the measured samples there. Their RMS difference, less the measured samples' own
     noise (``noise_mm`` per coordinate: 3 ``noise_mm``² in mean square), times
     :data:`PEAK_PER_RMS`, is that gap's largest error; the estimate is the largest of them.
+    It needs an artificial gap checked on each side: a fill's error comes from the motion
+    at both of its ends, and a marker seen only briefly on one side (between two gaps, as it
+    is hidden and found again) is where a fill goes wrong unseen from the other side.
 
     Parameters
     ----------
@@ -259,9 +264,10 @@ def leave_out_error(
     Returns
     -------
     (float, int)
-        The estimate (NaN when no window could be checked), and the number of windows checked.
+        The estimate (NaN unless a window could be checked on each side), and the number
+        of windows checked.
     """
-    worst, checked = 0.0, 0
+    worst, checked, sides = 0.0, 0, set()
     for s, e in leave_out_windows(known, start, stop, per_side=per_side, margin=margin):
         cut = known.copy()
         cut[s:e] = False
@@ -273,7 +279,19 @@ def leave_out_error(
         rms = math.sqrt(max(mean_square - 3 * noise_mm**2, 0.0))
         worst = max(worst, PEAK_PER_RMS * rms)
         checked += 1
-    return (worst if checked else math.nan), checked
+        sides.add(s < start)
+    return (worst if len(sides) == 2 else math.nan), checked
+
+
+def _run(have: np.ndarray, edge: int, side: int) -> np.ndarray:
+    """The frames of the unbroken run of ``have`` (T,) bool that ends just before ``edge``
+    (``side`` -1) or starts at it (+1), in time order: a spline's context stops at the next
+    gap, or it would bridge that gap too."""
+    if side < 0:
+        lost = np.nonzero(~have[:edge])[0]
+        return np.arange(lost[-1] + 1 if len(lost) else 0, edge)
+    lost = np.nonzero(~have[edge:])[0]
+    return np.arange(edge, edge + lost[0] if len(lost) else len(have))
 
 
 def _spline_predictor(track: np.ndarray, context_frames: int):
@@ -283,8 +301,8 @@ def _spline_predictor(track: np.ndarray, context_frames: int):
     frames = np.arange(len(track))
 
     def predict(have: np.ndarray, s: int, e: int) -> np.ndarray | None:
-        before = frames[:s][have[:s]][-context_frames:]
-        after = frames[e:][have[e:]][:context_frames]
+        before = _run(have, s, -1)[-context_frames:]
+        after = _run(have, e, 1)[:context_frames]
         if len(before) == 0 or len(after) == 0:
             return None
         knots = np.concatenate([before, after])
@@ -373,7 +391,8 @@ def fill_gaps_spline(
         error, _ = leave_out_error(predict, positions[:, m], measured[:, m], a, b, noise_mm=noise)
         if not error <= tolerance and not (math.isnan(error) and math.isinf(tolerance)):
             reason = (
-                "no measured stretch beside it to check a fill against"
+                f"no measured stretch of {gap.length + 2 * CHECK_MARGIN_FRAMES} frames on each "
+                "side of it to check a fill against"
                 if math.isnan(error)
                 else f"the spline's error is estimated at {error:.2f} mm, above the fill "
                 f"tolerance of {tolerance:g} mm"

@@ -80,12 +80,31 @@ def test_long_and_edge_gaps_stay_nan_and_are_reported():
     assert out.filled[30:40, 1].all() and out.filled[:, 1].sum() == 10
 
 
-def test_gap_near_the_start_uses_the_context_available():
+def test_a_gap_is_filled_only_when_its_fill_can_be_checked_on_both_sides():
     truth = smooth_truth(100)
-    traj = with_gaps(truth, [(0, 1, 4)])  # one measured frame before the gap
-    result = fill_gaps_spline(traj, max_gap_frames=5)
-    assert result.filled == [Gap("A", 1, 4)]
-    assert np.abs(result.trajectory.positions[1:4, 0] - truth[1:4, 0]).max() < 0.05
+    # One measured frame before the gap: nothing there to check the fill's start against.
+    result = fill_gaps_spline(with_gaps(truth, [(0, 1, 4)]), max_gap_frames=5)
+    assert result.filled == []
+    (gap,) = result.unfilled
+    assert (gap.start, gap.stop) == (1, 4) and math.isnan(gap.error_mm)
+    assert "no measured stretch of 9 frames on each side" in gap.reason
+    # Nine frames (the gap's length with 3 frames' margin either side of an artificial
+    # gap): checked, and filled within 0.05 mm.
+    result = fill_gaps_spline(with_gaps(truth, [(0, 9, 12)]), max_gap_frames=5)
+    assert result.filled == [Gap("A", 9, 12)]
+    assert np.abs(result.trajectory.positions[9:12, 0] - truth[9:12, 0]).max() < 0.05
+
+
+def test_a_marker_seen_briefly_between_two_gaps_is_not_bridged_on_one_sides_evidence():
+    # Marker A, hidden, is measured at frame 24 alone between a 4-frame gap and a 35-frame
+    # one. The spline's context stops at the long gap, and with nothing after the short gap
+    # to check a fill against, it stays a gap (a fill checked on the left only passed).
+    truth = smooth_truth(120)
+    traj = with_gaps(truth, [(0, 20, 24), (0, 25, 60)])
+    result = fill_gaps_spline(traj, max_gap_frames=10)
+    assert result.filled == []
+    assert [(g.start, g.stop) for g in result.unfilled] == [(20, 24), (25, 60)]
+    assert "on each side" in result.unfilled[0].reason
 
 
 def test_max_gap_zero_fills_nothing_and_input_is_unchanged():

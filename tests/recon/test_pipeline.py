@@ -74,10 +74,13 @@ def test_residuals_are_mm_from_the_triangulation(scene):
 
 
 def test_gaps_closed_by_rigid_fill_and_spline(scene):
-    rig, ms, X, _frames = scene
+    rig, ms, _X, _frames = scene
+    X = hand_motion(ms, 24)
     tip, mcp3 = ms.index("TIP2"), ms.index("MCP3")
     X2 = X.copy()
-    X2[2:5, tip] = np.nan  # hidden from every camera: spline, checked on frames 8-10
+    # Hidden from every camera: spline, checked on artificial gaps on both sides (3 frames
+    # each, 3 measured frames either side of them: 9 frames before and after).
+    X2[10:13, tip] = np.nan
     X2[2:9, mcp3] = np.nan  # hidden longer: rigid from MCP2, RWRA, RWRB
     fr = disc_frames(rig, X2, ms.diameters_mm)
     # MCP2 does not move in this synthetic hand: declared rigid, it joins the rigid fit
@@ -86,14 +89,15 @@ def test_gaps_closed_by_rigid_fill_and_spline(scene):
     res = reconstruct(Capture.from_arrays(fr), rig, rigid_mcp2, opt)
     s = {m.name: m for m in res.summary.markers}
     assert s["MCP3"].filled_rigid == 7 and s["TIP2"].filled_spline == 3
-    assert res.trajectory.filled[2:9, mcp3].all() and res.trajectory.filled[2:5, tip].all()
+    assert res.trajectory.filled[2:9, mcp3].all() and res.trajectory.filled[10:13, tip].all()
     assert res.trajectory.valid.all()
     e_rigid = np.linalg.norm(res.trajectory.positions[2:9, mcp3] - X[2:9, mcp3], axis=-1)
     assert e_rigid.max() < 0.05  # the hand markers really are rigid here
-    e_spline = np.linalg.norm(res.trajectory.positions[2:5, tip] - X[2:5, tip], axis=-1)
+    e_spline = np.linalg.norm(res.trajectory.positions[10:13, tip] - X[10:13, tip], axis=-1)
     assert e_spline.max() < opt.fill_tolerance_mm
-    # the shipped set fills MCP3 from RWRA and RWRB alone (a circle), which needs measured
-    # stretches of 7 frames beside the gap to be checked against: 12 frames have none
+    # the shipped set fills MCP3 from RWRA and RWRB alone (a circle), which needs a measured
+    # stretch of 13 frames on each side of the gap to be checked against: 2 frames before it
+    # are too few
     res = reconstruct(Capture.from_arrays(fr), rig, ms, opt)
     assert not res.trajectory.valid[2:9, mcp3].any()
     assert {m.name: m for m in res.summary.markers}["MCP3"].filled_rigid == 0
