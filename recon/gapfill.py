@@ -49,6 +49,7 @@ __all__ = [
     "leave_out_windows",
     "log_unfilled",
     "noise_sd_mm",
+    "unbroken_run",
 ]
 
 #: Largest estimated error of a fill, mm, below which a gap is filled (Vicon Nexus's rule:
@@ -283,7 +284,7 @@ def leave_out_error(
     return (worst if len(sides) == 2 else math.nan), checked
 
 
-def _run(have: np.ndarray, edge: int, side: int) -> np.ndarray:
+def unbroken_run(have: np.ndarray, edge: int, side: int) -> np.ndarray:
     """The frames of the unbroken run of ``have`` (T,) bool that ends just before ``edge``
     (``side`` -1) or starts at it (+1), in time order: a spline's context stops at the next
     gap, or it would bridge that gap too."""
@@ -301,8 +302,8 @@ def _spline_predictor(track: np.ndarray, context_frames: int):
     frames = np.arange(len(track))
 
     def predict(have: np.ndarray, s: int, e: int) -> np.ndarray | None:
-        before = _run(have, s, -1)[-context_frames:]
-        after = _run(have, e, 1)[:context_frames]
+        before = unbroken_run(have, s, -1)[-context_frames:]
+        after = unbroken_run(have, e, 1)[:context_frames]
         if len(before) == 0 or len(after) == 0:
             return None
         knots = np.concatenate([before, after])

@@ -50,6 +50,7 @@ from recon.gapfill import (
     log_filled,
     log_unfilled,
     noise_sd_mm,
+    unbroken_run,
 )
 from recon.markerset import MarkerSet
 from recon.trajectory import Trajectory
@@ -192,7 +193,8 @@ def _axis_basis(a: np.ndarray, b: np.ndarray, e: np.ndarray):
 
 def _circle_predictor(H, a: int, b: int, j: int, da: float, db: float, context: int):
     """Fill of marker j on the circle about markers a-b, its angle interpolated across the gap
-    by a least-squares cubic through the angles measured on both sides."""
+    by a least-squares cubic through the angles measured on both sides, each side up to the
+    next gap (:func:`recon.gapfill.unbroken_run`)."""
     T = H.shape[0]
     frames = np.arange(T)
     A, B, X = H[:, a], H[:, b], H[:, j]
@@ -209,8 +211,8 @@ def _circle_predictor(H, a: int, b: int, j: int, da: float, db: float, context: 
 
     def predict(have: np.ndarray, s: int, stop: int) -> np.ndarray | None:
         n = max(context, stop - s)
-        before = frames[:s][have[:s]][-n:]
-        after = frames[stop:][have[stop:]][:n]
+        before = unbroken_run(have, s, -1)[-n:]
+        after = unbroken_run(have, stop, 1)[:n]
         if len(before) == 0 or len(after) == 0:
             return None
         knots = np.concatenate([before, after])

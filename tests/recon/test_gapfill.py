@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from recon.gapfill import Gap, fill_gaps_spline, find_gaps, noise_sd_mm
+from recon.gapfill import Gap, fill_gaps_spline, find_gaps, noise_sd_mm, unbroken_run
 from recon.trajectory import Trajectory
 
 RATE_HZ = 100.0
@@ -93,6 +93,15 @@ def test_a_gap_is_filled_only_when_its_fill_can_be_checked_on_both_sides():
     result = fill_gaps_spline(with_gaps(truth, [(0, 9, 12)]), max_gap_frames=5)
     assert result.filled == [Gap("A", 9, 12)]
     assert np.abs(result.trajectory.positions[9:12, 0] - truth[9:12, 0]).max() < 0.05
+
+
+def test_a_fills_context_is_the_unbroken_run_beside_the_gap():
+    have = np.array([1, 1, 0, 1, 1, 1, 0, 0, 1, 1], bool)
+    assert unbroken_run(have, 6, -1).tolist() == [3, 4, 5]  # before frame 6, back to the gap
+    assert unbroken_run(have, 8, 1).tolist() == [8, 9]  # from frame 8 to the end
+    assert unbroken_run(have, 2, -1).tolist() == [0, 1]
+    assert unbroken_run(have, 3, 1).tolist() == [3, 4, 5]
+    assert unbroken_run(have, 2, 1).tolist() == []  # frame 2 itself is a gap
 
 
 def test_a_marker_seen_briefly_between_two_gaps_is_not_bridged_on_one_sides_evidence():
