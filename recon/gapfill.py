@@ -19,8 +19,7 @@ than a wrong point).
 Gaps left empty are logged, per marker, with the reason: touching the trial's start or end
 (nothing to interpolate from on that side), longer than ``max_gap_frames``, too short a
 measured stretch on one side to check a fill against, or an estimated error above the
-tolerance. The
-frames that were filled are recorded in ``Trajectory.filled``.
+tolerance. The frames that were filled are recorded in ``Trajectory.filled``.
 """
 
 from __future__ import annotations
