@@ -335,7 +335,9 @@ def test_each_camera_sees_the_hand_at_its_own_instants(renders):
         moved = e[:, 2] > 1.0
         if OFFSETS[c] == 0:
             assert not moved.any()
-            np.testing.assert_array_equal(e[:, 0], e[:, 1])
+            # the same instant: equal but for rounding (one distance comes from a vectorised
+            # norm over every blob, the other from one vector's)
+            np.testing.assert_allclose(e[:, 0], e[:, 1], rtol=0, atol=1e-12)
             continue
         assert moved.sum() >= 10, name
         # the blob is as far from the first camera's projection as the motion predicts
