@@ -152,8 +152,9 @@ FOUR_FINGER_ABDUCTION_DEG = {2: 5.0, 3: 0.0, 4: -4.0, 5: -9.0}
 _MIN_SKIN_RADIUS_MM = 1.0
 
 
-def _segment_distance(p, a, b) -> np.ndarray:
-    """Distance of points ``p`` (..., 3) from the segments ``a``-``b`` (broadcast)."""
+def point_segment_distance(p, a, b) -> np.ndarray:
+    """Distance of points ``p`` (..., 3) from the segments ``a``-``b`` (broadcast; a segment
+    of no length is its point)."""
     ab = b - a
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.sum((p - a) * ab, axis=-1) / np.sum(ab * ab, axis=-1)
@@ -593,7 +594,7 @@ class HandBody:
         radii = np.array([self.marker_radius_mm(n) for n in names])
         out = []
         for k, (start, end, r) in enumerate(capsules):
-            clearance = _segment_distance(P, start[:, None], end[:, None]) - radii
+            clearance = point_segment_distance(P, start[:, None], end[:, None]) - radii
             room = float(clearance.min())
             if room < _MIN_SKIN_RADIUS_MM:
                 j = int(np.unravel_index(np.argmin(clearance), clearance.shape)[1])

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from calib.rig import Rig
-from synth_render.hand import HandBody, to_world
+from synth_render.hand import HandBody, point_segment_distance, to_world
 from synth_render.trial import TrialTruth
 
 
@@ -35,12 +35,6 @@ def _segment_segment_distance(p0, p1, q0, q1) -> np.ndarray:
     p = p0 + s[..., None] * d1
     q = q0 + t_c[..., None] * d2
     return np.linalg.norm(p - q, axis=-1)
-
-
-def _point_segment_distance(x, p0, p1) -> np.ndarray:
-    d = p1 - p0
-    s = np.clip(np.sum((x - p0) * d, axis=-1) / np.sum(d * d, axis=-1), 0, 1)
-    return np.linalg.norm(x - (p0 + s[..., None] * d), axis=-1)
 
 
 def _segment_hits_box(p0, p1, half) -> np.ndarray:
@@ -114,14 +108,14 @@ def marker_visibility(
         front = X - radii[None, :, None] * ray / dist  # near surface point of each marker
         seen = inside & drawn
         for k in range(M):  # other markers
-            dk = _point_segment_distance(X[:, k : k + 1], o, front)  # (T, M)
+            dk = point_segment_distance(X[:, k : k + 1], o, front)  # (T, M)
             hit = (dk < radii[k]) & drawn[:, k : k + 1]
             hit[:, k] = False
             seen &= ~hit
         if spheres is not None:
             centres, radius = spheres
             for s in np.asarray(centres, dtype=float).reshape(-1, 3):
-                seen &= ~(_point_segment_distance(np.broadcast_to(s, X.shape), o, front) < radius)
+                seen &= ~(point_segment_distance(np.broadcast_to(s, X.shape), o, front) < radius)
         for a, b, r in capsules:
             dc = _segment_segment_distance(o, front, a[:, None], b[:, None])
             seen &= ~(dc < r)

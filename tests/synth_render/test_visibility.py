@@ -1,10 +1,7 @@
 import numpy as np
 
-from synth_render.visibility import (
-    _point_segment_distance,
-    _segment_hits_box,
-    _segment_segment_distance,
-)
+from synth_render.hand import point_segment_distance
+from synth_render.visibility import _segment_hits_box, _segment_segment_distance
 
 
 def _brute(p0, p1, q0, q1, n=801):
@@ -25,9 +22,7 @@ def test_segment_distances_match_brute_force(rng):
     )
     assert abs(d - 1.0) < 1e-12
     assert (
-        abs(
-            _point_segment_distance(np.array([0.5, 2, 0]), np.zeros(3), np.array([1.0, 0, 0])) - 2.0
-        )
+        abs(point_segment_distance(np.array([0.5, 2, 0]), np.zeros(3), np.array([1.0, 0, 0])) - 2.0)
         < 1e-12
     )
 
