@@ -796,6 +796,7 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                         sj, cxj, cyj, rj = _moments(wj)
                         if sj > 0:
                             parts.append((cxj, cyj, sj, rj))
+            uneven = _uneven(bg, low, peak)
             for cx_, cy_, s_, r_ in parts:
                 centre = np.array([cx_, cy_])
                 radius = np.sqrt(s_ * scale / np.pi)
@@ -805,12 +806,7 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                 # centre stands (auto), without the circle fit, unless its edge is a whole
                 # circle, which is where it is best measured (:func:`_edge_circle`).
                 whole = opt.fit is CentroidFit.AUTO and r_ >= opt.auto_circularity
-                if (
-                    opt.fit is CentroidFit.AUTO
-                    and len(parts) == 1
-                    and not is_merged
-                    and _uneven(bg, low, peak)
-                ):
+                if opt.fit is CentroidFit.AUTO and len(parts) == 1 and not is_merged and uneven:
                     circle = _edge_circle(patch, support, centre, radius)
                     if (
                         circle is not None
@@ -821,7 +817,7 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                         centre, whole = circle[0], True
                 if opt.fit is not CentroidFit.WEIGHTED and len(parts) == 1 and not whole:
                     edge = cv2.dilate(support.view(np.uint8), np.ones((3, 3), np.uint8))
-                    if opt.fit is CentroidFit.AUTO and _uneven(bg, low, peak):
+                    if opt.fit is CentroidFit.AUTO and uneven:
                         # beside skin the rim is where the grey level rises fastest
                         pts, _ = _gradient_edges(patch, edge.view(bool), centre, radius, 3.5)
                     else:
@@ -837,7 +833,6 @@ def _measure_boxes(grey: np.ndarray, boxes, level: float, opt: DetectOptions, ac
                         # the blob lacks part of the circle's disc or borders a dim surface
                         # (a small whole disc's circle fit wanders more than a large one's).
                         missing = 1.0 - s_ / (np.pi * fitted_r**2) if fitted_r > 0 else 0.0
-                        uneven = _uneven(bg, low, peak)
                         far = np.hypot(*(fitted - centre)) > opt.auto_moved_px and (
                             missing > _MISSING or uneven or is_merged
                         )
