@@ -115,16 +115,17 @@ def _unplaced_neighbours(
     """
     fit_set, _ = state.fitting(trial)
     tmpl = fit_set.positions_mm
-    known = set(labels) | set(present)
+    known = set(labels) | set(present) | trial.hand
+    chains = list(trial.markerset.chain_indices.values())
     per_frame = trial.options.reid_gate_per_frame_mm
     out = []
     for m, gap in zip(labels, gaps, strict=True):
         d = [
             float(np.linalg.norm(tmpl[n] - tmpl[m]))
-            for chain in trial.markerset.chain_indices.values()
+            for chain in chains
             if m in chain
             for n in chain
-            if n not in known and n not in trial.hand
+            if n not in known
         ]
         out.append(max(min(d) - per_frame * gap, 0.0) if d else np.inf)
     return out
