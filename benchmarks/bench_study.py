@@ -25,6 +25,7 @@ range, and the load average before and after is recorded.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import statistics
@@ -59,31 +60,33 @@ def _import_stack() -> int:
     return os.getpid()
 
 
-def cluster_start_s(workers: int) -> float:
-    """Seconds to start a LocalCluster of ``workers`` and import the jcor stack in each."""
+@contextlib.contextmanager
+def _local_client(workers: int):
+    """A client of a LocalCluster of ``workers`` processes, one thread each, no dashboard."""
     from distributed import Client, LocalCluster
 
-    t0 = time.perf_counter()
     with (
         LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,
         Client(cluster) as client,
     ):
+        yield client
+
+
+def cluster_start_s(workers: int) -> float:
+    """Seconds to start a LocalCluster of ``workers`` and import the jcor stack in each."""
+    t0 = time.perf_counter()
+    with _local_client(workers) as client:
         client.run(_import_stack)
         return time.perf_counter() - t0
 
 
 def scheduler_overhead(n_tasks: int = 200, workers: int = 2) -> dict:
     """ms per task of ``n_tasks`` no-op tasks on a LocalCluster: independent and chained."""
-    from distributed import Client, LocalCluster, wait
+    from distributed import wait
 
-    with (
-        LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with _local_client(workers) as client:
         client.submit(_noop, 0, pure=False).result()  # warm: functions shipped, workers up
         t0 = time.perf_counter()
         futures = client.map(_noop, range(n_tasks), pure=False)
@@ -105,13 +108,14 @@ def scheduler_overhead(n_tasks: int = 200, workers: int = 2) -> dict:
 
 def _frames_bytes(root: Path) -> tuple[int, int]:
     """(PNG frames, their bytes) in the trials of a study."""
-    files = [p for p in root.glob("*/*/trials/*/*/*.png")]
+    files = list(root.glob("*/*/trials/*/*/*.png"))
     return len(files), sum(p.stat().st_size for p in files)
 
 
 def run(subjects: int, trials: int, repeats: int, n_tasks: int) -> dict:
     from study.config import load_study
     from study.run import RunOptions, run_study
+    from study.run import n_tasks as graph_tasks
     from study.synthetic import render_study
 
     load_before = os.getloadavg()
@@ -156,7 +160,7 @@ def run(subjects: int, trials: int, repeats: int, n_tasks: int) -> dict:
         "subjects": subjects,
         "trials": trials,
         "sessions": len(study0.sessions),
-        "tasks": sum(2 + len(s.trials) for s in study0.sessions) + 1,
+        "tasks": graph_tasks(study0),
         "render_s": render_s,
         "modes": modes,
         "overhead": overhead,
@@ -235,6 +239,7 @@ def main(argv=None) -> int:
     info = machine_info()
     raw["machine"] = info
     load = raw["load_average"]
+    tab = table(raw)
     body = (
         f"`python -m benchmarks.bench_study --subjects {a.subjects} --trials {a.trials} "
         f"--repeats {a.repeats} --tasks {a.tasks}`: a rendered study of {a.subjects} subjects × "
@@ -244,9 +249,9 @@ def main(argv=None) -> int:
         "thread each; the cluster's start and stop included). The 2 cores are shared with "
         f"other work (load average {load['before'][0]:.1f} before, {load['after'][0]:.1f} "
         "after), so the speed-up is a lower bound of what 2 free cores give.\n\n"
-        f"{machine_line(info)}\n\n{table(raw)}\n"
+        f"{machine_line(info)}\n\n{tab}\n"
     )
-    print(table(raw))
+    print(tab)
     if not a.no_record:
         record(NAME, TITLE, body, raw)
     return 0

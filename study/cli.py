@@ -100,6 +100,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from study.config import load_study
     from study.run import RunOptions, plan, run_study
+    from study.tasks import UP_TO_DATE
 
     study = load_study(args.study)
     n_trials = sum(len(s.trials) for s in study.sessions)
@@ -112,7 +113,7 @@ def _run(args: argparse.Namespace) -> int:
         width = max(len(t) for t, _ in rows)
         for task, status in rows:
             print(f"  {task:<{width}}  {status}")
-        waiting = sum(s != "up to date" for _, s in rows)
+        waiting = sum(s != UP_TO_DATE for _, s in rows)
         print(f"{waiting} of {len(rows)} tasks would run")
         return 0
     if not getattr(args, "verbose", 0):

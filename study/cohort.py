@@ -295,7 +295,7 @@ def plot_cohort(c: Cohort, path: str | Path) -> Path:
                 color=cmap(i % cmap.N),
                 label=f"{subject} ({int(c.trials[i])} trials)",
             )
-        mean = np.array([np.nan if v is None else v for v in summary[key]["mean"]])
+        mean = _arr(summary[key]["mean"])
         sd = np.array([0.0 if v is None else v for v in summary[key]["sd"]])
         ax.errorbar(
             x + 0.3, mean, yerr=sd, fmt="s", ms=7, capsize=4, color="k", label="cohort mean ± sd"

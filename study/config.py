@@ -75,9 +75,6 @@ class Settings:
     up: str = "z"
     fix_k3: bool = False
 
-    def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
 
 @dataclass(frozen=True)
 class Trial:
@@ -180,7 +177,7 @@ def _value(key: str, value, source: Path, name: str, root: Path):
         if not isinstance(value, str) or not value:
             raise _err(source, name, f"= {value!r}: give a built-in name or a TOML file path")
         if is_file_spec(value):
-            p = Path(value) if Path(value).is_absolute() else root / value
+            p = root / value  # an absolute path stays as it is
             if not p.is_file():
                 raise _err(source, name, f"= {value!r}: no such file ({p})")
             return str(p)
@@ -242,7 +239,7 @@ def _name(value, source: Path, key: str) -> str:
 def _folder(value, source: Path, key: str, root: Path) -> Path:
     if not isinstance(value, str) or not value:
         raise _err(source, key, f"= {value!r}: give a folder path (relative to {root})")
-    p = Path(value) if Path(value).is_absolute() else root / value
+    p = root / value  # an absolute path stays as it is
     if not p.exists():
         raise _err(source, key, f"= {value!r}: no such folder or file ({p})")
     return p

@@ -103,6 +103,7 @@ def run_sequential(study: Study, *, show_progress: bool = True) -> StudyRun:
     """Every task in this process, in graph order."""
     records: list[dict] = []
     trial_records: list[dict] = []
+    detect_workers = default_workers()
     with progress(n_tasks(study), "study", unit="task", enabled=show_progress) as bar:
         for s in study.sessions:
             cal = tasks.calibrate_session(s)
@@ -110,7 +111,7 @@ def run_sequential(study: Study, *, show_progress: bool = True) -> StudyRun:
             bar.update(1)
             mine = []
             for t in s.trials:
-                mine.append(tasks.run_trial(s, t, cal, detect_workers=default_workers()))
+                mine.append(tasks.run_trial(s, t, cal, detect_workers=detect_workers))
                 bar.update(1)
             records += mine
             trial_records += mine
@@ -310,13 +311,14 @@ def plan(study: Study) -> list[tuple[str, str]]:
             (tasks.calibration_task_name(s), tasks.UP_TO_DATE if cal_ok else _why(s.rig, "rig"))
         )
         session_ok = cal_ok
+        rig_digest = keys.file_digest(s.rig) if cal_ok and s.trials else None
         for t in s.trials:
             name = tasks.trial_task_name(s, t)
             if not cal_ok:
                 out.append((name, f"{WOULD_RUN} (after its session's calibration)"))
                 session_ok = False
                 continue
-            key = tasks.trial_key(s, t, keys.file_digest(s.rig))
+            key = tasks.trial_key(s, t, rig_digest)
             ok = keys.up_to_date(key, tasks.trial_products(s, t))
             out.append((name, tasks.UP_TO_DATE if ok else _why(s.trial_result(t), "result")))
             session_ok &= ok

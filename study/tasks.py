@@ -159,17 +159,16 @@ def calibrate_session(session: Session) -> dict:
     try:
         key = calibration_key(session)
         products = calibration_products(session)
-        if keys.up_to_date(key, products):
-            return _record(
-                name, UP_TO_DATE, t0, rig=str(session.rig), rig_digest=keys.file_digest(session.rig)
-            )
-        _fresh(products)
-        report = _calibrate(session)
-        write_text_atomic(products[1], report + "\n")
-        keys.store(products[0], key)
-        log.info("%s: done in %.1f s", name, time.perf_counter() - t0)
+        status = UP_TO_DATE
+        if not keys.up_to_date(key, products):
+            _fresh(products)
+            report = _calibrate(session)
+            write_text_atomic(products[1], report + "\n")
+            keys.store(products[0], key)
+            log.info("%s: done in %.1f s", name, time.perf_counter() - t0)
+            status = DONE
         return _record(
-            name, DONE, t0, rig=str(session.rig), rig_digest=keys.file_digest(session.rig)
+            name, status, t0, rig=str(session.rig), rig_digest=keys.file_digest(session.rig)
         )
     except Exception as exc:
         log.error("%s failed: %s", name, _error_text(exc))
@@ -326,6 +325,14 @@ def table_key(kind: str, results: list, failed: dict[str, str]) -> dict:
     return keys.make_key(kind, files, {}, {"jcor": __version__, "failed": failed})
 
 
+def _results_and_failures(trials: list[dict]) -> tuple[list[str], dict[str, str]]:
+    """The result files of the trial records that did not fail, and the failed ones' errors
+    by task name."""
+    done = [r["result"] for r in trials if r["status"] != FAILED]
+    failed = {r["task"]: r["error"] for r in trials if r["status"] == FAILED}
+    return done, failed
+
+
 def session_products(session: Session) -> list[Path]:
     return [session.results / "table1.json", session.results / "table1.txt"]
 
@@ -338,8 +345,7 @@ def tabulate_session(session: Session, trials: list[dict]) -> dict:
     name = session_task_name(session)
     t0 = time.perf_counter()
     try:
-        done = [r["result"] for r in trials if r["status"] != FAILED]
-        failed = {r["task"]: r["error"] for r in trials if r["status"] == FAILED}
+        done, failed = _results_and_failures(trials)
         products = session_products(session)
         if not done:
             return _record(name, FAILED, t0, error=f"no trial of {session.label} gave a result")
@@ -369,8 +375,7 @@ def tabulate_cohort(study: Study, trials: list[dict]) -> dict:
 
     t0 = time.perf_counter()
     try:
-        done = [r["result"] for r in trials if r["status"] != FAILED]
-        failed = {r["task"]: r["error"] for r in trials if r["status"] == FAILED}
+        done, failed = _results_and_failures(trials)
         if not done:
             return _record(COHORT_TASK, FAILED, t0, error="no trial gave a result")
         key = table_key("cohort", done, failed)
