@@ -125,7 +125,8 @@ def create_temp(target: Path, suffix: str | None = None) -> Path:
     return tmp
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` is running (someone else's counts)."""
     if pid == os.getpid():
         return True
     try:
@@ -160,7 +161,7 @@ def remove_stale(target: str | os.PathLike) -> list[Path]:
         if not p.name.startswith(prefix):
             continue
         m = _STALE.match(p.name, len(prefix))
-        if m is None or _alive(int(m.group(1))):
+        if m is None or process_alive(int(m.group(1))):
             continue
         try:
             if OLD_TAG in p.name and not os.path.lexists(target):

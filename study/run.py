@@ -25,6 +25,7 @@ from pathlib import Path
 
 from jcor.errors import JcorError
 from jcor.options import POSITIVE, at_least, check_ranges
+from jcor.outputs import process_alive
 from jcor.progress import progress
 from study import keys, tasks
 from study.config import Study
@@ -200,16 +201,6 @@ def _bokeh() -> str:
 LOCK_NAME = ".jcor-study-lock"
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process
-        return True
-    return True
-
-
 @contextlib.contextmanager
 def study_lock(root: Path):
     """Hold ``root/.jcor-study-lock`` (this process's id) while a run writes into the study.
@@ -228,7 +219,7 @@ def study_lock(root: Path):
                 pid = int(path.read_text(encoding="ascii").strip() or "0")
             except (OSError, ValueError):
                 pid = 0
-            if pid > 0 and _alive(pid):
+            if pid > 0 and process_alive(pid):
                 raise JcorError(
                     f"{root}: another jcor study run (process {pid}) is writing into this study; "
                     f"wait for it to end (or, if no such run is going on, remove {path})"
