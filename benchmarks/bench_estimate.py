@@ -28,9 +28,12 @@ TARGET_MS = 20.0
 TARGET_FOUR_MS = 80.0
 
 
-def four_finger_markers(n_frames: int, rng: np.random.Generator) -> dict[int, np.ndarray]:
-    """Each digit's markers in its own fitted plane, ``(T, 4, 2)``, from the four-finger
-    scene's first trial resampled to ``n_frames`` frames, with 0.1 mm noise in the lab."""
+def four_finger_markers(
+    n_frames: int, rng: np.random.Generator
+) -> tuple[dict[int, tuple[np.ndarray, bool]], dict[str, dict]]:
+    """Each digit's markers in its own fitted plane, ``(T, 4, 2)``, and whether its MCP
+    centre is fixed in {w}, from the four-finger scene's first trial resampled to
+    ``n_frames`` frames, with 0.1 mm noise in the lab; and the scene's digit geometry."""
     import dataclasses
 
     from estimate.fingers import digit
@@ -41,22 +44,23 @@ def four_finger_markers(n_frames: int, rng: np.random.Generator) -> dict[int, np
     scene = load_scene(scene_path("four_finger"))
     rate = n_frames / scene.motion.duration_s
     scene = dataclasses.replace(scene, motion=dataclasses.replace(scene.motion, rate_hz=rate))
-    traj, _ = exact_trial(scene, 1)
+    traj, truth = exact_trial(scene, 1)
     traj = traj.replace(positions=traj.positions + rng.normal(scale=0.1, size=traj.positions.shape))
     out = {}
     for n in (2, 3, 4, 5):
-        finger = prepare_finger(traj, EstimateOptions(finger_markers=digit(n).markers))
-        out[n] = finger.markers_plane[finger.used]
-    return out
+        opts = EstimateOptions(finger_markers=digit(n).markers)
+        finger = prepare_finger(traj, opts)
+        out[n] = (finger.markers_plane[finger.used], opts.mcp_fixed)
+    return out, truth["digit_geometry"]
 
 
-def four_fingers(planes: dict[int, np.ndarray]) -> tuple[np.ndarray, int]:
+def four_fingers(planes: dict[int, tuple[np.ndarray, bool]]) -> tuple[np.ndarray, int]:
     """The four fits: digit 3's MCP centre fixed (its MCP marker is the hand's MCP3)."""
     from estimate.optimize import fit_fixed_mcp
 
     x, evals = [], 0
-    for n, markers in planes.items():
-        fit = fit_fixed_mcp(markers) if n == 3 else fit_link_model(markers)
+    for markers, mcp_fixed in planes.values():
+        fit = fit_fixed_mcp(markers) if mcp_fixed else fit_link_model(markers)
         x.append(np.r_[fit.d_mm, fit.L_mm])
         evals += fit.evaluations
     return np.concatenate(x), evals
@@ -192,11 +196,7 @@ def main(argv=None) -> int:
             "target_met": met,
         }
     # all four fingers of one trial, each in its own plane (no baseline: the time target only)
-    from synth_render.scene import load_scene, scene_path
-
-    planes = four_finger_markers(args.frames, np.random.default_rng(8))
-    body = load_scene(scene_path("four_finger")).hand.body()
-    geo = body.digit_truth()
+    planes, geo = four_finger_markers(args.frames, np.random.default_rng(8))
     truth4 = np.concatenate([np.r_[geo[str(n)]["d_mm"], geo[str(n)]["L_mm"]] for n in planes])
     four_fingers(planes)  # warm-up
     t_4, (x_4, n_4) = timed(four_fingers, planes, repeats=args.repeats)

@@ -190,11 +190,19 @@ def _rename_map(spec):
 
 
 def run(args: argparse.Namespace) -> int:
-    from estimate.fingers import DIGIT_NAMES, digit, digits_in, estimate_fingers, parse_digits
+    from estimate.fingers import (
+        DIGIT_NAMES,
+        INDEX,
+        digit,
+        digits_in,
+        estimate_fingers,
+        parse_digits,
+    )
     from estimate.optimize import Bounds, SolverOptions
     from estimate.table import finger_block
     from estimate.trial import EstimateOptions, TrialInputError
     from jcor.errors import JcorError
+    from jcor.names import file_stem, unique_names
     from jcor.outputs import OutputSet
     from recon.formats import SUFFIXES, read_trajectory
     from recon.gapfill import fill_gaps_spline
@@ -218,8 +226,6 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise JcorError(str(exc)) from None
     name_map, map_path = _rename_map(args.rename)
-    from jcor.names import file_stem, unique_names
-
     # Unique names: two trial.c3d files from two folders are s01/trial and s02/trial.
     trial_names = unique_names(args.trials)
     # every output is checked before the first trial is read and written together at the end
@@ -248,7 +254,7 @@ def run(args: argparse.Namespace) -> int:
         if centres_out:
             from estimate.centres import centre_names, with_empty_centres
             from recon.formats import check_writable
-        results, failed, read, fitted = [], [], {}, {}
+        results, failed, read, fitted = [], [], [], []
         by_digit: dict[int, list] = {}
         by_trial = []
         for k, path in enumerate(args.trials):
@@ -262,19 +268,18 @@ def run(args: argparse.Namespace) -> int:
                 roles = [to_role.get(n, n) for n in as_read.markers]
                 # no finger complete: the first one asked for (the index finger by default)
                 # is tried, and its estimate names the markers missing
-                digits = digits_in(roles, selected) or (digit(selected[0] if selected else 2),)
+                digits = digits_in(roles, selected) or (digit(selected[0] if selected else INDEX),)
                 names = tuple(
                     dict.fromkeys([m for d in digits for m in d.markers] + [*options.hand_markers])
                 )
                 # then the markers used, by the lab's names where the file holds them (a map's
                 # other names are ignored): a repeated label among them (two subjects' RWRA)
                 # is refused rather than one of them picked
-                held = set(as_read.markers) if as_read is not None else set()
+                held = set(as_read.markers)
                 lab_names = dict.fromkeys(to_lab[n] if to_lab.get(n) in held else n for n in names)
                 wanted = read_trajectory(
                     path, markers=list(lab_names), convert_units=args.convert_units
                 )
-                as_read = wanted if as_read is None else as_read
                 if centres_out:  # what the centres file cannot hold is said before the work
                     empty = as_read
                     for d in digits:  # DIP2_JC, PIP2_JC, MCP2_JC, then DIP3_JC, ...
@@ -332,12 +337,11 @@ def run(args: argparse.Namespace) -> int:
             for n, r in per_finger.items():
                 by_digit.setdefault(n, []).append(r)
             results.extend(per_finger.values())
-            for r in per_finger.values():  # the trial as fitted, for the report's 3D view
-                fitted[id(r)] = traj
+            fitted.extend([traj] * len(per_finger))  # the trial as fitted, for the 3D view
             if centres_out and per_finger:
                 # frames whose centres came from gap-filled markers
                 filled = None if traj.filled is None else traj.filled.any(axis=1)
-                read[k] = (as_read, centres_out[k], filled, per_finger)
+                read.append((as_read, centres_out[k], filled, per_finger))
 
         if results:
             print(
@@ -364,7 +368,7 @@ def run(args: argparse.Namespace) -> int:
             from estimate.centres import centres_trajectory
             from recon.formats import write_trajectory
 
-            for as_read, target, filled, per_finger in read.values():
+            for as_read, target, filled, per_finger in read:
                 centres = as_read
                 for r in per_finger.values():  # every finger's centres, in digit order
                     names = centre_names(r.finger_markers)
@@ -379,7 +383,7 @@ def run(args: argparse.Namespace) -> int:
                 results,
                 command=command_text(args),
                 inputs=[str(p) for p in (*args.trials, map_path) if p is not None],
-                trajectories=[fitted[id(r)] for r in results],
+                trajectories=fitted,
                 failed=[(str(p), why) for p, why in failed],
             )
     for path in outputs.written:

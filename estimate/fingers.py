@@ -15,7 +15,13 @@ import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from estimate.trial import EstimateOptions, TrialInputError, TrialResult, estimate_trial
+from estimate.trial import (
+    EstimateOptions,
+    TrialInputError,
+    TrialResult,
+    estimate_trial,
+    trial_label,
+)
 from recon.trajectory import Trajectory
 
 log = logging.getLogger(__name__)
@@ -63,6 +69,12 @@ def digit(number: int) -> Digit:
     if n not in DIGIT_NAMES:
         raise ValueError(f"digit: expected one of {sorted(DIGIT_NAMES)}, got {number}")
     return Digit(n, DIGIT_NAMES[n], tuple(f"{p}{n}" for p in ("TIP", "DIP", "PIP", "MCP")))
+
+
+def digit_of(markers: Sequence[str]) -> Digit | None:
+    """The digit whose four markers are ``markers`` (TIPn, DIPn, PIPn, MCPn), or None."""
+    markers = tuple(markers)
+    return next((d for d in map(digit, DIGIT_NAMES) if d.markers == markers), None)
 
 
 def digits_in(names: Iterable[str], numbers: Sequence[int] | None = None) -> tuple[Digit, ...]:
@@ -141,10 +153,10 @@ def estimate_fingers(
     opts = options or EstimateOptions()
     chosen = digits_in(traj.markers) if digits is None else tuple(digits)
     if not chosen:
-        label = name or (str(traj.source) if traj.source is not None else "trial")
         raise TrialInputError(
-            f"{label}: no finger to estimate: the trial holds none of TIPn, DIPn, PIPn, MCPn "
-            "for n = 2..5 complete (map the file's names onto them with --rename)"
+            f"{trial_label(traj, name)}: no finger to estimate: the trial holds none of TIPn, "
+            "DIPn, PIPn, MCPn for n = 2..5 complete (map the file's names onto them with "
+            "--rename)"
         )
     out = {}
     for d in chosen:

@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from estimate.fingers import digit_of
 from estimate.plots import link_lengths_figure, wrist_frame_figure
-from estimate.table import COLUMNS, mcp_text, trial_table
+from estimate.table import COLUMNS, mcp_notes, trial_table
 from estimate.trial import FINGER_MARKERS, HAND_MARKERS, TrialResult
 from jcor.html_report import (
     MAX_VIEW_FRAMES,
@@ -166,21 +167,14 @@ def interval_rows(results: Sequence[TrialResult], decimals: int = 2) -> list[lis
 def finger_title(markers: Sequence[str]) -> str:
     """``index finger (digit 2): TIP2 DIP2 PIP2 MCP2`` for a digit's markers, else the
     markers' names."""
-    from estimate.fingers import digit
-
-    try:
-        d = digit(int(markers[0][-1]))
-    except (ValueError, IndexError):
-        d = None
-    if d is not None and d.markers == tuple(markers):
-        return d.title
-    return "finger " + " ".join(markers)
+    d = digit_of(markers)
+    return d.title if d is not None else "finger " + " ".join(markers)
 
 
 def _finger_name(markers: Sequence[str]) -> str:
     """``index finger``, or the finger's markers."""
-    title = finger_title(markers)
-    return title.split(" (digit")[0] if " (digit" in title else title
+    d = digit_of(markers)
+    return d.name if d is not None else "finger " + " ".join(markers)
 
 
 def _as_list(results) -> list[TrialResult]:
@@ -362,7 +356,7 @@ def add_table1(page: Page, results: Sequence[TrialResult], title: str | None = N
     id (:func:`table1_id`)."""
     markers = results[0].finger_markers
     rows, n_summary = table1_rows(results)
-    notes = sorted({mcp_text(r) for r in results} - {None})
+    notes = mcp_notes(results)
     return page.table(
         TABLE_HEADER,
         rows,

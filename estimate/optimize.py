@@ -138,15 +138,21 @@ def link_cost(x, links: LinkFunction) -> tuple[float, np.ndarray]:
     return float(np.sum(r * r)), grad
 
 
-def reduced_cost(d, links: LinkFunction) -> tuple[float, np.ndarray, np.ndarray]:
+def reduced_cost(
+    d, links: LinkFunction | FixedMcpLinkFunction
+) -> tuple[float, np.ndarray, np.ndarray]:
     """Eq 14 minimised over |L| in closed form (|L_i| = mean_t |L_i(t)|), with its gradient.
 
-    Returns ``(cost, gradient (3,), best L (3,))``.
+    ``d`` holds the unknowns ``links`` takes: (3,) |d_1..3| for a :class:`LinkFunction`,
+    (4,) ``[|d_1|, |d_2|, c_x, c_y]`` for a :class:`FixedMcpLinkFunction`. At the best |L|
+    the residuals sum to 0, so the gradient needs no term for the means' own change.
+
+    Returns ``(cost, gradient (K,), best L (3,))``.
     """
-    ev = links(check_shape("d", d, (3,)))
-    L = ev.lengths.mean(axis=0)
-    r = ev.lengths - L[None, :]
-    grad = 2.0 * np.einsum("ti,tik->k", r, ev.jacobian)
+    lengths, jac = links.lengths_frames_last(d)  # (3, T), (3, K, T)
+    L = lengths.mean(axis=1)
+    r = lengths - L[:, None]
+    grad = 2.0 * (jac * r[:, None, :]).sum(axis=(0, 2))
     return float(np.sum(r * r)), grad, L
 
 
@@ -243,15 +249,9 @@ def fixed_mcp_cost(p, links: FixedMcpLinkFunction) -> tuple[float, np.ndarray, n
     reduced problem of the module docstring), for ``p = [|d_1|, |d_2|, c_x, c_y]`` (4,) mm,
     the MCP centre fixed at ``c`` (:class:`estimate.link_models.FixedMcpLinkFunction`).
 
-    Returns ``(cost, gradient (4,), best |L| (3,))``; at the best |L| the residuals sum to 0,
-    so the gradient needs no term for the means' own change.
+    Returns ``(cost, gradient (4,), best |L| (3,))`` (:func:`reduced_cost`).
     """
-    pv = check_shape("p", p, (4,))
-    lengths, jac = links.lengths_frames_last(pv)  # (3, T), (3, 4, T)
-    L = lengths.mean(axis=1)
-    r = lengths - L[:, None]
-    grad = 2.0 * (jac * r[:, None, :]).sum(axis=(0, 2))
-    return float(np.sum(r * r)), grad, L
+    return reduced_cost(p, links)
 
 
 def fit_fixed_mcp(markers, options: SolverOptions | None = None) -> FitResult:

@@ -126,16 +126,9 @@ class TrialTable:
         return "\n".join(lines)
 
 
-def trial_table(results: Sequence[TrialResult]) -> TrialTable:
-    """Collect per-trial |d_i| and |L_i| into Table 1 with mean, sample sd and weighted mean."""
-    if not results:
-        raise ValueError("results: need at least one trial")
-    values = np.array(
-        [[np.nan if v is None else v for v in r.d_mm] + list(r.L_mm) for r in results],
-        dtype=float,
-    )
-    se = np.array([list(r.se_d_mm) + list(r.se_L_mm) for r in results], dtype=float)
-    se[~np.isfinite(values)] = np.nan
+def column_stats(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per column of ``values`` (n, k), NaN for a missing value: the mean, the sample sd
+    (ddof 1) and the count of values (NaN mean without any, NaN sd without two)."""
     counts = np.isfinite(values).sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = np.array(
@@ -147,6 +140,20 @@ def trial_table(results: Sequence[TrialResult]) -> TrialTable:
                 for c, n in zip(values.T, counts, strict=True)
             ]
         )
+    return mean, sd, counts
+
+
+def trial_table(results: Sequence[TrialResult]) -> TrialTable:
+    """Collect per-trial |d_i| and |L_i| into Table 1 with mean, sample sd and weighted mean."""
+    if not results:
+        raise ValueError("results: need at least one trial")
+    values = np.array(
+        [[np.nan if v is None else v for v in r.d_mm] + list(r.L_mm) for r in results],
+        dtype=float,
+    )
+    se = np.array([list(r.se_d_mm) + list(r.se_L_mm) for r in results], dtype=float)
+    se[~np.isfinite(values)] = np.nan
+    mean, sd, counts = column_stats(values)
     weighted = np.array([weighted_mean(values[:, j], se[:, j]) for j in range(6)])
     return TrialTable(
         tuple(r.name for r in results),
@@ -186,11 +193,15 @@ def mcp_text(r: TrialResult) -> str | None:
     )
 
 
+def mcp_notes(results: Sequence[TrialResult]) -> list[str]:
+    """The distinct :func:`mcp_text` notes of ``results``, sorted."""
+    return sorted({mcp_text(r) for r in results} - {None})
+
+
 def finger_block(title: str, results: Sequence[TrialResult]) -> str:
     """One finger's Table 1 under its title, with each trial's plane (:func:`plane_text`)."""
     lines = [title, "=" * len(title), trial_table(results).format()]
     for r in results:
         lines.append(f"{r.name}: {plane_text(r)}")
-    notes = {mcp_text(r) for r in results} - {None}
-    lines.extend(sorted(notes))
+    lines.extend(mcp_notes(results))
     return "\n".join(lines)

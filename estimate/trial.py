@@ -12,6 +12,7 @@ import itertools
 import logging
 from dataclasses import dataclass, field
 from enum import StrEnum
+from functools import cached_property
 
 import numpy as np
 
@@ -159,13 +160,15 @@ class FingerInWrist:
     filled: np.ndarray
     plane: FlexionPlane = field(default_factory=wrist_plane)
 
-    @property
+    @cached_property
     def markers_plane(self) -> np.ndarray:
-        """(T, 4, 2) the markers' 2D coordinates in :attr:`plane` (the fit's input)."""
+        """(T, 4, 2) the markers' 2D coordinates in :attr:`plane` (the fit's input; computed
+        once)."""
         return self.plane.to_plane(self.markers_wrist)
 
 
-def _trial_label(traj: Trajectory, name: str | None) -> str:
+def trial_label(traj: Trajectory, name: str | None) -> str:
+    """A trial's label for tables and messages: ``name``, else its source file."""
     if name:
         return name
     return str(traj.source) if traj.source is not None else "trial"
@@ -252,7 +255,7 @@ def prepare_finger(traj: Trajectory, options: EstimateOptions, name: str | None 
         ``warn``). (Non-finite values never reach here:
         :class:`recon.trajectory.Trajectory` refuses them, naming the frame and marker.)
     """
-    label = _trial_label(traj, name)
+    label = trial_label(traj, name)
     # unique: the middle finger's MCP marker is the hand's MCP3
     names = tuple(dict.fromkeys((*options.finger_markers, *options.hand_markers)))
     missing = [m for m in names if m not in traj.markers]
@@ -522,7 +525,7 @@ def estimate_trial(
     TrialResult
     """
     opts = options or EstimateOptions()
-    label = _trial_label(traj, name)
+    label = trial_label(traj, name)
     finger = prepare_finger(traj, opts, label)
     used, rejected, fit = _fit_rejecting_outliers(finger, opts, label)
     if not fit.converged:

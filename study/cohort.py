@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from estimate.table import column_stats
 from jcor.fileio import atomic_path, write_json, write_text_atomic
 
 JOINTS = ("DIP", "PIP", "MCP")
@@ -149,16 +150,6 @@ class Cohort:
         """|d_i| / Σ|L| per subject, percent, (S, 3)."""
         return 100.0 * self.d_mm / self.finger_length_mm[:, None]
 
-    @staticmethod
-    def _spread(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = np.isfinite(x).sum(axis=0)
-        with np.errstate(invalid="ignore"):
-            mean = np.array([np.nanmean(c) if k else np.nan for c, k in zip(x.T, n, strict=True)])
-            sd = np.array(
-                [np.nanstd(c, ddof=1) if k > 1 else np.nan for c, k in zip(x.T, n, strict=True)]
-            )
-        return mean, sd, n
-
     def summary(self) -> dict:
         """Mean, sd and n over subjects of |d|, |L| and |d|/Σ|L|, per joint."""
         out = {}
@@ -167,9 +158,9 @@ class Cohort:
             ("L_mm", self.L_mm),
             ("d_relative_pct", self.d_relative_pct),
         ):
-            mean, sd, n = self._spread(x)
+            mean, sd, n = column_stats(x)
             out[key] = {"mean": _mm(mean), "sd": _mm(sd), "n": n.tolist()}
-        mean, sd, n = self._spread(self.finger_length_mm[:, None])
+        mean, sd, n = column_stats(self.finger_length_mm[:, None])
         out["finger_length_mm"] = {"mean": _mm(mean)[0], "sd": _mm(sd)[0], "n": int(n[0])}
         return out
 

@@ -45,15 +45,17 @@ def measure():
 def draw(data, path: Path) -> Path:
     import matplotlib
 
+    from estimate.fingers import DIGIT_NAMES
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = {2: "index", 3: "middle", 4: "ring", 5: "little"}
     fig, ax = plt.subplots(figsize=(8.0, 4.2), dpi=120)
     x = np.arange(len(UNKNOWNS))
     width = 0.2
     colours = {2: "C0", 3: "C2", 4: "C1", 5: "C3"}
     for k, (d, (abd, wrist, finger)) in enumerate(data.items()):
+        name = DIGIT_NAMES[d].removesuffix(" finger")
         off = (k - 1.5) * width
         note = ": its plane is the wrist's, no error" if abd == 0 else ""
         angle = f"{abd:+g}°" if abd else "0°"
@@ -62,7 +64,7 @@ def draw(data, path: Path) -> Path:
             wrist,
             width,
             color=colours[d],
-            label=f"digit {d} ({names[d]}, abduction {angle}) in the wrist plane{note}",
+            label=f"digit {d} ({name}, abduction {angle}) in the wrist plane{note}",
         )
         ax.plot(
             x + off,
