@@ -498,10 +498,38 @@ def measures_offsets(scene: Scene, opts: ValidationOptions) -> bool:
     return opts.sync is TimeSync.MEASURE or any(scene.rig.time_offset_frames)
 
 
+def _against_truth(traj, true_traj, eopts, truth: dict, *, name: str, what: str):
+    """Estimate ``traj`` and the true markers ``true_traj`` with ``eopts``, against the true
+    ``truth["d_mm"]`` and ``truth["L_mm"]``.
+
+    Returns ``(TrialResult of traj, dict)``: the dict holds the fields that
+    :class:`ModelOutcome` and :class:`PlaneOutcome` share (estimates, estimate − truth from
+    ``traj`` and from ``true_traj``, converged). Raises JcorError naming ``what`` when
+    ``traj`` cannot be estimated.
+    """
+    from estimate.trial import estimate_trial
+
+    try:
+        r = estimate_trial(traj, eopts, name=name)
+    except JcorError as exc:
+        raise JcorError(f"validate: estimate of {what} failed: {exc}") from exc
+    ref = estimate_trial(true_traj, eopts, name=f"{name} (true markers)")
+    true_L = np.asarray(truth["L_mm"])
+    return r, {
+        "d_mm": list(r.d_mm),
+        "L_mm": r.L_mm.tolist(),
+        "d_error_mm": _errors(r.d_mm, truth["d_mm"]),
+        "L_error_mm": (r.L_mm - true_L).tolist(),
+        "d_error_from_true_markers_mm": _errors(ref.d_mm, truth["d_mm"]),
+        "L_error_from_true_markers_mm": (ref.L_mm - true_L).tolist(),
+        "converged": bool(r.converged),
+    }
+
+
 def _trial_outcome(name, rec, true_traj, truth, marker_alignment, side):
     """(TrialOutcome, model -> TrialResult) of one reconstruction against its truth."""
     from estimate.optimize import SolverOptions
-    from estimate.trial import EstimateOptions, estimate_trial
+    from estimate.trial import EstimateOptions
 
     names = [m for m in true_traj.markers if m in rec.trajectory.markers]
     est_pos = rec.trajectory.select(names).positions
@@ -523,22 +551,14 @@ def _trial_outcome(name, rec, true_traj, truth, marker_alignment, side):
     outcomes, results = {}, {}
     for model in MODELS:
         eopts = EstimateOptions(hand=side, solver=SolverOptions(model=model))
-        try:
-            r = estimate_trial(rec.trajectory, eopts, name=name)
-        except JcorError as exc:
-            raise JcorError(f"validate: estimate of {name} ({model}) failed: {exc}") from exc
-        ref = estimate_trial(true_traj, eopts, name=f"{name} (true markers)")
+        r, errors = _against_truth(
+            rec.trajectory, true_traj, eopts, truth, name=name, what=f"{name} ({model})"
+        )
         results[model] = r
         outcomes[model] = ModelOutcome(
             model=model,
-            d_mm=list(r.d_mm),
-            L_mm=r.L_mm.tolist(),
-            d_error_mm=_errors(r.d_mm, truth["d_mm"]),
-            L_error_mm=(r.L_mm - np.asarray(truth["L_mm"])).tolist(),
             centre_rms_mm=centre_errors(r.centres_wrist, true_centres).tolist(),
-            d_error_from_true_markers_mm=_errors(ref.d_mm, truth["d_mm"]),
-            L_error_from_true_markers_mm=(ref.L_mm - np.asarray(truth["L_mm"])).tolist(),
-            converged=bool(r.converged),
+            **errors,
         )
     outcome = TrialOutcome(
         name=name,
@@ -582,7 +602,7 @@ def digit_outcomes(traj, true_traj, truth: dict, side) -> dict[str, DigitOutcome
     """
     from estimate.fingers import digit as digit_of
     from estimate.planes import PlaneMode
-    from estimate.trial import EstimateOptions, estimate_trial
+    from estimate.trial import EstimateOptions
 
     geometry = truth.get("digit_geometry") or {}
     if len(geometry) < 2:
@@ -594,22 +614,14 @@ def digit_outcomes(traj, true_traj, truth: dict, side) -> dict[str, DigitOutcome
         planes = {}
         for mode in (PlaneMode.FINGER, PlaneMode.WRIST):
             eopts = EstimateOptions(hand=side, finger_markers=d.markers, plane=mode)
-            try:
-                r = estimate_trial(traj, eopts, name=f"{d.name}")
-            except JcorError as exc:
-                raise JcorError(f"validate: estimate of the {d.title} failed: {exc}") from exc
-            ref = estimate_trial(true_traj, eopts, name=f"{d.name} (true markers)")
+            r, errors = _against_truth(
+                traj, true_traj, eopts, g, name=d.name, what=f"the {d.title}"
+            )
             planes[str(mode)] = PlaneOutcome(
                 plane=str(mode),
-                d_mm=list(r.d_mm),
-                L_mm=r.L_mm.tolist(),
-                d_error_mm=_errors(r.d_mm, g["d_mm"]),
-                L_error_mm=(r.L_mm - np.asarray(g["L_mm"])).tolist(),
-                d_error_from_true_markers_mm=_errors(ref.d_mm, g["d_mm"]),
-                L_error_from_true_markers_mm=(ref.L_mm - np.asarray(g["L_mm"])).tolist(),
                 tilt_deg=float(r.plane.tilt_deg),
                 rotation_x_deg=float(r.plane.rotation_x_deg),
-                converged=bool(r.converged),
+                **errors,
             )
         out[key] = DigitOutcome(
             digit=d.number,

@@ -25,11 +25,13 @@ from synth_render.validate import MODELS, Validation
 from synth_render.validation_report import (
     CHAIN_COLUMNS,
     HIDDEN_COLUMNS,
+    OFFSET_COLUMNS,
+    chain_rows,
     diagnosis,
     hidden_rows,
+    offset_rows,
     stage_summary,
     targets_text,
-    timing_rows,
 )
 
 JOINTS = ("DIP", "PIP", "MCP")
@@ -306,36 +308,15 @@ def _timing(page: Page, v: Validation, pngs: dict[str, Path]) -> None:
         f"{t.names[0]}."
     )
     page.table(
-        ("camera", "true (frames)", "measured (frames)", "error (frames)"),
-        [
-            [n, f"{tr:+.3f}", f"{o:+.4f} ± {s:.4f}", f"{o - tr:+.4f}"]
-            for n, tr, o, s in zip(
-                t.names, t.true_offset_frames, t.offset_frames, t.sd_frames, strict=True
-            )
-        ],
+        OFFSET_COLUMNS,
+        offset_rows(t),
         caption="Time offset of each camera",
         note="How to read it: measured ± its standard uncertainty; the error is measured − true.",
         table_id="offsets",
     )
     page.table(
         CHAIN_COLUMNS,
-        [
-            [
-                r["label"],
-                *(
-                    _n(r[k])
-                    for k in (
-                        "rotation_deg",
-                        "position_mm",
-                        "marker_rms_mm",
-                        "d_mm",
-                        "L_mm",
-                        "centre_rms_mm",
-                    )
-                ),
-            ]
-            for r in timing_rows(v)
-        ],
+        chain_rows(v, _n),
         caption="The chain with and without the offsets",
         note=f"How to read it: worst camera, worst trial, consistent model, worst joint; the "
         f"chain without a sync step calibrates the wand as if the cameras were in sync "

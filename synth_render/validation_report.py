@@ -49,6 +49,27 @@ CHAIN_COLUMNS = (
     "max |L| error (mm)",
     "centre RMS (mm)",
 )
+_CHAIN_KEYS = ("rotation_deg", "position_mm", "marker_rms_mm", "d_mm", "L_mm", "centre_rms_mm")
+
+#: The columns of the table of each camera's time offset.
+OFFSET_COLUMNS = ("camera", "true (frames)", "measured (frames)", "error (frames)")
+
+
+def offset_rows(t) -> list[list[str]]:
+    """The rows of :data:`OFFSET_COLUMNS` for the timing ``t``: each camera's true offset,
+    the measured one ± its standard uncertainty, and measured − true, in frames."""
+    return [
+        [n, f"{tr:+.3f}", f"{o:+.4f} ± {s:.4f}", f"{o - tr:+.4f}"]
+        for n, tr, o, s in zip(
+            t.names, t.true_offset_frames, t.offset_frames, t.sd_frames, strict=True
+        )
+    ]
+
+
+def chain_rows(v: Validation, number) -> list[list]:
+    """The rows of :data:`CHAIN_COLUMNS` (:func:`timing_rows`), with the numbers formatted by
+    ``number``."""
+    return [[r["label"], *(number(r[k]) for k in _CHAIN_KEYS)] for r in timing_rows(v)]
 
 
 def timing_rows(v: Validation) -> list[dict]:
@@ -478,30 +499,8 @@ def timing_section(v: Validation) -> str:
     t = v.timing
     if t is None:
         return ""
-    offsets = _table(
-        ["camera", "true (frames)", "measured (frames)", "error (frames)"],
-        [
-            [n, f"{tr:+.3f}", f"{o:+.4f} ± {s:.4f}", f"{o - tr:+.4f}"]
-            for n, tr, o, s in zip(
-                t.names, t.true_offset_frames, t.offset_frames, t.sd_frames, strict=True
-            )
-        ],
-    )
-    side = _table(
-        list(CHAIN_COLUMNS),
-        [
-            [
-                r["label"],
-                _f(r["rotation_deg"]),
-                _f(r["position_mm"]),
-                _f(r["marker_rms_mm"]),
-                _f(r["d_mm"]),
-                _f(r["L_mm"]),
-                _f(r["centre_rms_mm"]),
-            ]
-            for r in timing_rows(v)
-        ],
-    )
+    offsets = _table(list(OFFSET_COLUMNS), offset_rows(t))
+    side = _table(list(CHAIN_COLUMNS), chain_rows(v, _f))
     failed = "".join(
         f"\n\n{run.label}: {len(run.failures)} of {v.options.n_trials} trials could not be "
         f"reconstructed or estimated (left out above): {'; '.join(run.failures)}"
